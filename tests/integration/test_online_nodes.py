@@ -137,12 +137,12 @@ def test_ident_node_online_in_closed_loop_with_sim_node(tmp_path):
     sim = RotorSimulation()
     sim.trim()
     state = save_state_file(tmp_path / "state.npz", sim)
-    hub = [f"{c}@{l}" for c in ("FZ", "MX", "MY") for l in range(L)]
+    hub = [f"{c}@{l}" for l in range(L) for c in ("FZ", "MX", "MY")]  # sample-major, as the designs
     K = random_periodic_system(N, 4, len(hub), 4, spectral_radius=0.5, seed=3)
     K = K.copy(input_names=hub, output_names=[f"flap.{b}" for b in range(1, 5)], C=K.C * 1e-5, D=K.D * 1e-5)
     # A weak controller to start from, with the design weights the re-designs keep.
     initial = RotorController.from_system(
-        K, RotorLayout(NB, N, L), meta={"design": {"scale": [1.0] * 3 + [1.5] * 3 + [1.5] * 3}}
+        K, RotorLayout(NB, N, L), meta={"design": {"scale": [1.0, 1.5, 1.5] * L}}
     ).save(tmp_path / "initial.npz")
     online = tmp_path / "online"
     res = run_closed_loop(
@@ -176,3 +176,109 @@ def test_ident_node_online_in_closed_loop_with_sim_node(tmp_path):
     for e in swapped:
         assert (online / os.path.basename(e["file"])).is_file()
     assert res.series.num_steps == 25 * N
+
+
+def composed_adaptive_run(state, initial, online_config, out_dir, revolutions, dither_deg, latency):
+    """The loop of sim_node + controller_node + ident_node (lockstep_ack) composed in one process from
+    their cores, with the swap of a re-design due at the end of revolution r taking effect at the
+    first step of revolution r + 1 + latency: the oracle of the ROS run."""
+    from ltp_control.rotor.adaptive import Redesign
+    from ltp_control.rotor.controller_file import load_controller
+    from ltp_control.rotor.hot_swap import SwapGate
+    from ltp_control.rotor.runtime import ControllerRuntime, SafetyLimits
+    from ltp_ident.online_session import OnlineSession, read_online_config
+    from rotor_core.channels import step_vector
+    from rotor_sim.simulation import RotorSimulation
+    from rotor_sim.state_file import load_state_file
+
+    sim = RotorSimulation()
+    sim.restore_state(load_state_file(state))
+    layout = sim.layout
+    ctrl = load_controller(initial)
+    rt = ControllerRuntime(ctrl, SafetyLimits(np.deg2rad(5.0), np.deg2rad(5.0), rearm_steps=24))  # node defaults
+    rt.set_dither(np.deg2rad(dither_deg), 0)
+    rt.activate()
+    gate = SwapGate(layout, min_margin=0.02, flap_limit_deg=5.0)
+    session = OnlineSession(layout, read_online_config(online_config), out_dir, ctrl, initial_file=str(initial))
+    index = layout.channel_index(ctrl.measurements)
+    cmd, flaps, due = np.zeros(layout.num_blades), [], None
+    for _ in range(revolutions * N):
+        o = sim.step(cmd)
+        flaps.append(o.flap_angle)
+        if due is not None and o.step == due[0] - 1:  # the controller is about to command step s*
+            out, event = due[1]
+            if event.file:
+                ok, message = gate.request(rt, event.file, o.azimuth_index, str(initial))
+                session.swapped(event, ok, message, out.controller if out.accepted else None)
+            due = None
+        cmd = rt.update(o.step, o.azimuth_index, step_vector(o.blade_loads, o.hub_loads, o.flap_angle)[index]).copy()
+        ready = session.update(o.step, o.azimuth_index, o.blade_loads, o.flap_angle)
+        first = o.step + 1 + latency * N
+        if session.revert is not None and due is None:
+            event, controller = session.revert
+            session.revert = None
+            due = (first, (Redesign(True, event.reason, controller, None, 0.0, event.revolution), event))
+        elif ready and due is None:
+            due = (first, session.redesign(session.model))
+    return np.array(flaps), session
+
+
+@pytest.mark.filterwarnings("ignore::ltp_control.periodic_eig.PeriodicQRWarning")  # handled; the nodes log it
+def test_lockstep_ack_makes_adaptive_runs_repeatable(tmp_path):
+    """With sim_node await_ack and ident_node lockstep_ack a swap lands at the same step whatever the
+    re-design's wall-clock time: two runs give the same flaps, and both equal the loop composed
+    from the cores in one process (re-designs at revolutions 10 and 15, swaps one revolution later)."""
+    from ltp_control.random_systems import random_periodic_system
+    from ltp_control.rotor.controller_file import RotorController
+    from rotor_core.layout import RotorLayout
+    from rotor_core.resources import package_file
+    from rotor_pipeline.closed_loop import run_closed_loop
+    from rotor_sim.simulation import RotorSimulation
+    from rotor_sim.state_file import save_state_file
+
+    sim = RotorSimulation()
+    sim.trim()
+    state = save_state_file(tmp_path / "state.npz", sim)
+    hub = [f"{c}@{l}" for l in range(L) for c in ("FZ", "MX", "MY")]  # sample-major, as the designs
+    K = random_periodic_system(N, 4, len(hub), 4, spectral_radius=0.5, seed=3)
+    K = K.copy(input_names=hub, output_names=[f"flap.{b}" for b in range(1, 5)], C=K.C * 1e-5, D=K.D * 1e-5)
+    initial = RotorController.from_system(
+        K, RotorLayout(NB, N, L), meta={"design": {"scale": [1.0, 1.5, 1.5] * L}}
+    ).save(tmp_path / "initial.npz")
+    config = str(package_file("ltp_ident", "config/online_hub_h2.yaml"))
+    revolutions, dither = 18, 0.1
+    runs = []
+    for i in range(2):
+        online = tmp_path / f"online{i}"
+        res = run_closed_loop(
+            state_file=state,
+            revolutions=revolutions,
+            controller_file=initial,
+            controller_params={"dither_deg": dither, "watchdog_timeout": 30.0},
+            sim_params={"await_ack": True},
+            companions=[
+                (
+                    "ltp_ident",
+                    "ident_node",
+                    {
+                        "mode": "online",
+                        "online_config": config,
+                        "initial_controller": str(initial),
+                        "output_dir": str(online),
+                        "idle_timeout": 3.0,
+                        "lockstep_ack": True,
+                        "swap_latency": 1,
+                    },
+                )
+            ],
+            timeout=600.0,
+        )
+        assert "unacknowledged 0" in res.sim_output, res.sim_output[-500:]
+        assert res.series.num_steps == revolutions * N
+        runs.append((res.series.flap_angle, json.loads((online / "online_history.json").read_text())))
+    composed, session = composed_adaptive_run(state, initial, config, tmp_path / "composed", revolutions, dither, 1)
+    swapped = [e["revolution"] for e in runs[0][1]["redesigns"] if e["swapped"]]
+    assert swapped == [e.revolution for e in session.events if e.swapped], (runs[0][1]["redesigns"], session.events)
+    assert swapped, "no re-design was swapped in: the test would not exercise the hold"
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_allclose(runs[0][0], composed, rtol=0, atol=1e-12)

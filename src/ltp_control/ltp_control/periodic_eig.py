@@ -74,8 +74,12 @@ def cyclic_eigenvalues(factors: ArrayLike) -> np.ndarray:
     centre = 0.3183098861837907 * width / 2.0  # 1/pi of a half width: off every multiple of pi / q
     offset = np.mod(np.angle(lam) - centre + width / 2.0, 2.0 * np.pi)  # in [0, width): inside
     keep = np.argsort(offset)[:n]  # exactly the n inside, up to rounding at the edges
-    with np.errstate(divide="ignore", over="ignore", under="ignore"):
-        return np.exp(q * np.log(lam[keep].astype(complex)))
+    root = lam[keep].astype(complex)
+    out = np.zeros_like(root)  # an exact zero root is a zero eigenvalue (log would give nan)
+    nz = root != 0
+    with np.errstate(over="ignore", under="ignore"):
+        out[nz] = np.exp(q * np.log(root[nz]))
+    return out
 
 
 def product_eigenvalues(factors: np.ndarray) -> np.ndarray:

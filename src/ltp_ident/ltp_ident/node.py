@@ -26,12 +26,12 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rotor_core.channels import is_hub_channel
-from rotor_core.topics import TOPIC_BLADE_LOADS, TOPIC_HUB_LOADS
+from rotor_core.topics import TOPIC_BLADE_LOADS, TOPIC_FLAP_COMMAND, TOPIC_HUB_LOADS, TOPIC_LOCKSTEP_ACK
 from rotor_io.recorder import SeriesRecorder
 from rotor_core.layout import RotorLayout
 from rotor_io.convert import blade_loads_arrays
 from rotor_io.ros_node import NodeParameter, ParameterError, ParameterSet, qos_profile, run_node
-from rotor_msgs.msg import BladeLoads, HubLoads
+from rotor_msgs.msg import BladeLoads, FlapCommand, HubLoads, RotorPhase
 from rotor_msgs.srv import SwapController
 from std_srvs.srv import Trigger
 
@@ -87,6 +87,22 @@ PARAMETERS: tuple[NodeParameter, ...] = (
     NodeParameter("output_dir", "online", "online mode: re-designed controller files and the history", read_only=True),
     NodeParameter(
         "swap_service", "/controller_node/swap_controller", "online mode: controller_node's hot-swap service"
+    ),
+    NodeParameter(
+        "lockstep_ack",
+        False,
+        "online mode with sim_node lockstep and await_ack: acknowledge every step on /rotor/lockstep_ack and "
+        "hold the loop until a due hot swap is in, so that it lands swap_latency revolutions after it was due",
+        read_only=True,
+    ),
+    NodeParameter(
+        "swap_latency",
+        1,
+        "online mode with lockstep_ack: whole revolutions between the end of the revolution a re-design is due "
+        "at and the first step of the swapped-in controller (the re-design's time in rotor time)",
+        unit="rev",
+        minimum=1,
+        read_only=True,
     ),
 )
 
@@ -208,9 +224,22 @@ class OnlineRunner:
     """ident_node's online mode: each BladeLoads to the session; re-designs in a worker thread (so
     that no step is missed while a design runs); accepted files to controller_node's hot swap.
 
+    With ``lockstep_ack`` (sim_node lockstep with ``await_ack``) every processed step is
+    acknowledged on ``/rotor/lockstep_ack``, and a due swap (re-design or swap back) holds the
+    acknowledgement of step s* - 2, s* = the first step of the revolution ``swap_latency`` whole
+    revolutions after the one it was due at: the simulator then waits while the design runs. The
+    swap is asked for once the controller has commanded step s* - 1 (it has taken the loads of
+    s* - 2), and the held step is acknowledged when the swap is answered (or the design refused).
+    So the new controller's first command is that of step s* in every run, whatever the design's
+    wall-clock time: runs are repeatable, and the latency is a parameter in rotor time.
+
     The history (``output_dir/online_history.json``) is written when the data stop for
     ``idle_timeout`` (the node then exits) or at shutdown.
     """
+
+    HOLD_COMMAND_WAIT = 2.0
+    """Seconds a held swap waits for the controller's command of step s* - 1 before it is asked for
+    anyway (a controller that stopped commanding must not stall the loop for ever)."""
 
     def __init__(self, node: IdentNode) -> None:
         p = node.params
@@ -227,12 +256,25 @@ class OnlineRunner:
         self.session: OnlineSession | None = None  # built with the layout of the first message
         self.output_dir = Path(p["output_dir"])
         self.worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="redesign")
-        self.pending: Future | None = None
+        self.pending: Future | None = None  # a re-design (or swap back) from its start to its answer
+        self.asked = False  # its swap request is out
         self.client = node.create_client(SwapController, p["swap_service"])
         self.last_rx: float | None = None
         self.problems_logged = 0
+        self.lockstep = bool(p["lockstep_ack"])
+        self.latency = int(p["swap_latency"])
+        self.hold_step: int | None = None  # lockstep: the step whose acknowledgement waits for the swap
+        self.held: Any = None  # lockstep: the RotorPhase of the held step, once it arrived
+        self.held_since = 0.0
+        self.commanded = -1  # lockstep: the latest step the controller commanded
         node.create_subscription(BladeLoads, TOPIC_BLADE_LOADS, self.on_blade, qos_profile(TOPIC_BLADE_LOADS))
-        node.create_timer(0.05, self.poll)
+        if self.lockstep:
+            self.ack = node.create_publisher(RotorPhase, TOPIC_LOCKSTEP_ACK, qos_profile(TOPIC_LOCKSTEP_ACK))
+            node.create_subscription(FlapCommand, TOPIC_FLAP_COMMAND, self.on_command, qos_profile(TOPIC_FLAP_COMMAND))
+        node.create_timer(0.05 if not self.lockstep else 0.005, self.poll)
+
+    def on_command(self, msg: Any) -> None:
+        self.commanded = max(self.commanded, int(msg.phase.step))
 
     def on_blade(self, msg: Any) -> None:
         try:
@@ -242,7 +284,8 @@ class OnlineRunner:
                 first = self.node.params["initial_controller"]
                 self.session = OnlineSession(layout, self.config, self.output_dir, self.initial, initial_file=first)
             self.last_rx = time.monotonic()
-            due = self.session.update(int(msg.phase.step), int(msg.phase.azimuth_index), loads, flaps)
+            step = int(msg.phase.step)
+            due = self.session.update(step, int(msg.phase.azimuth_index), loads, flaps)
             h = self.session.estimator.health
             if h.bursts != self.problems_logged:  # one line per burst of refused estimates
                 self.problems_logged = h.bursts
@@ -253,45 +296,82 @@ class OnlineRunner:
                 self.node.get_logger().warning(f"revolution {event.revolution}: {event.reason}")
                 self.pending = Future()
                 self.pending.set_result((Redesign(True, event.reason, controller, None, 0.0, event.revolution), event))
+                self._due(step)
             elif due and self.pending is None:
                 model = self.session.model
                 self.pending = self.worker.submit(self.session.redesign, model)
+                self._due(step)
         except Exception as exc:  # never let a callback raise
             self.node.get_logger().error(f"online identification: {exc}", throttle_duration_sec=5.0)
+        if self.lockstep:
+            if self.hold_step is not None and int(msg.phase.step) >= self.hold_step:
+                self.held, self.held_since = msg.phase, time.monotonic()
+            else:
+                self.ack.publish(msg.phase)
+
+    def _due(self, step: int) -> None:
+        """A swap became due at the end of revolution ``step``: where the loop is held for it."""
+        if self.lockstep:
+            self.hold_step = step + self.latency * self.session.layout.steps_per_rev - 1
+
+    def _release(self) -> None:
+        """The due swap is settled: acknowledge the held step, the loop goes on."""
+        self.pending, self.asked, self.hold_step = None, False, None
+        self.last_rx = time.monotonic()  # the idle clock starts again: the hold stopped the data
+        if self.lockstep and self.held is not None:
+            self.ack.publish(self.held)
+        self.held = None
 
     def poll(self) -> None:
         """Hand a finished re-design to the swap service; finish after idle_timeout without data."""
         node = self.node
         try:
-            if self.pending is not None and self.pending.done():
+            if self.pending is not None and self.pending.done() and not self.asked:
                 out, event = self.pending.result()
-                self.pending = None
                 if not event.file:
                     node.get_logger().info(f"re-design at revolution {event.revolution} refused: {out.reason}")
+                    self._release()
+                elif self.lockstep and not self._at_hold():
+                    pass  # the loop has not reached the swap's step yet
                 elif not self.client.service_is_ready():
                     self.session.swapped(event, False, "no swap service", None)
                     node.get_logger().error(f"no swap service {node.params['swap_service']}; {event.file} not used")
+                    self._release()
                 else:
                     request = SwapController.Request(controller_file=event.file)
                     ctrl = out.controller if out.accepted else None  # None: back to the initial controller
+                    self.asked = True
                     self.client.call_async(request).add_done_callback(
                         lambda f, event=event, ctrl=ctrl: self.answered(f, event, ctrl)
                     )
             timeout = node.params["idle_timeout"]
             idle = self.last_rx is not None and timeout > 0 and time.monotonic() - self.last_rx > timeout
-            if idle and self.pending is None and not node.finished:
+            # While a swap holds the loop the data stop because of us: not an end of the run.
+            busy = self.hold_step is not None or (self.pending is not None and not self.asked)
+            if idle and not busy and not node.finished:
                 self.finish()
         except Exception as exc:  # never let a callback raise
             node.get_logger().error(f"online mode: {exc}", throttle_duration_sec=5.0)
 
+    def _at_hold(self) -> bool:
+        """Lockstep: the held step is in and the controller has taken it (or stopped commanding)."""
+        if self.held is None:
+            return False
+        if self.commanded >= int(self.held.step) + 1:
+            return True
+        return time.monotonic() - self.held_since > self.HOLD_COMMAND_WAIT
+
     def answered(self, future: Future, event: Any, controller: Any) -> None:
-        response = future.result()
-        self.session.swapped(event, bool(response.accepted), str(response.message), controller)
-        text = f"revolution {event.revolution}: {response.message}"
-        if response.accepted:  # two call sites: rclpy's logger keeps one severity per call site
-            self.node.get_logger().info(text)
-        else:
-            self.node.get_logger().warning(text)
+        try:
+            response = future.result()
+            self.session.swapped(event, bool(response.accepted), str(response.message), controller)
+            text = f"revolution {event.revolution}: {response.message}"
+            if response.accepted:  # two call sites: rclpy's logger keeps one severity per call site
+                self.node.get_logger().info(text)
+            else:
+                self.node.get_logger().warning(text)
+        finally:
+            self._release()
 
     def finish(self) -> None:
         """Write the history and stop the node's spin loop."""

@@ -21,6 +21,9 @@ TOPIC_FLAP_COMMAND = f"{NAMESPACE}/flap_command"
 TOPIC_STATE = f"{NAMESPACE}/state"
 TOPIC_DIAGNOSTICS = "/diagnostics"
 TOPIC_CLOCK = "/clock"
+TOPIC_LOCKSTEP_ACK = f"{NAMESPACE}/lockstep_ack"
+"""RotorPhase of the last step a lockstep participant has processed (ident_node's online mode:
+sim_node ``await_ack`` waits for it, so that a hot swap lands at a chosen step)."""
 
 MSG_TYPES: dict[str, str] = {
     "RotorPhase": "rotor_msgs/msg/RotorPhase",
@@ -60,6 +63,7 @@ TOPIC_QOS: dict[str, TopicQos] = {
     TOPIC_HUB_LOADS: TopicQos("reliable", "volatile", 100),
     TOPIC_FLAP_COMMAND: TopicQos("reliable", "volatile", 10),
     TOPIC_STATE: TopicQos("reliable", "transient_local", 1),
+    TOPIC_LOCKSTEP_ACK: TopicQos("reliable", "volatile", 10),
 }
 
 

@@ -85,6 +85,7 @@ def run_closed_loop(
     timeout: float = 600.0,
     command_timeout: float = 2.0,
     companions: Sequence[tuple[str, str, Mapping[str, object]]] = (),
+    sim_params: Mapping[str, object] | None = None,
 ) -> ClosedLoopResult:
     """Run ``sim_node`` (lockstep) against ``controller_node`` and return what the simulator logged.
 
@@ -105,6 +106,8 @@ def run_closed_loop(
     companions : sequence of (package, executable, parameters)
         Further nodes in their own processes for the run (e.g. ``ident_node`` in online mode),
         started before the simulator and stopped (SIGINT) after it.
+    sim_params : mapping, optional
+        Extra ROS parameters of the simulator node (e.g. ``await_ack`` for a lockstep companion).
 
     Raises
     ------
@@ -124,6 +127,7 @@ def run_closed_loop(
             "min_subscribers": 1,  # the controller
             "record_bag": str(log_bag),
             "overrides": yaml.safe_dump(dict(overrides or {}), default_flow_style=True).strip() if overrides else "",
+            **dict(sim_params or {}),
         }
     )
     ctrl_cmd = [sys.executable, str(find_executable("ltp_control", "controller_node"))] + ros_arguments(
@@ -143,11 +147,14 @@ def run_closed_loop(
     ]
     sim_proc = subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     procs = [ctrl_proc, *others, sim_proc]
+    names = ["controller_node", *(exe for _, exe, _ in companions), "sim_node"]
     try:
         deadline = t0 + timeout
         while sim_proc.poll() is None:
             if time.monotonic() > deadline:
-                raise ClosedLoopError(f"closed-loop run did not finish within {timeout} s")
+                _stop(procs)
+                tails = "\n".join(f"--- {name}:\n{_tail(p)}" for name, p in zip(names, procs))
+                raise ClosedLoopError(f"closed-loop run did not finish within {timeout} s; last output:\n{tails}")
             if ctrl_proc.poll() is not None:
                 raise ClosedLoopError(f"controller_node exited early:\n{_tail(ctrl_proc)}")
             for (_, exe, _), proc in zip(companions, others):
@@ -159,20 +166,25 @@ def run_closed_loop(
         if sim_proc.returncode != 0:
             raise ClosedLoopError(f"sim_node failed (exit {sim_proc.returncode}):\n{sim_out[-3000:]}")
     finally:
-        for p in procs:
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        for p in procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        _stop(procs)
     ctrl_out = ctrl_proc.stdout.read() if ctrl_proc.stdout else ""
     other_out = tuple(p.stdout.read() if p.stdout else "" for p in others)
     if not log_bag.exists():
         raise ClosedLoopError(f"sim_node wrote no log bag {log_bag}:\n{sim_out[-1500:]}")
     series, _ = read_bag(log_bag)
     return ClosedLoopResult(series, sim_out, ctrl_out, wall, other_out)
+
+
+def _stop(procs: Sequence[subprocess.Popen]) -> None:
+    """SIGINT every process still running (the nodes write their logs and histories), then kill."""
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+    for p in procs:
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
 
 
 def _tail(proc: subprocess.Popen) -> str:

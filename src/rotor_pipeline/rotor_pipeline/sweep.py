@@ -74,6 +74,13 @@ class SweepPlan:
     hhc: str = setting("hub_Nbrev_hhc", doc="the HHC design the adaptive HHC starts from")
     dither_deg: float = setting(0.05, ge=0, unit="deg", doc="white dither RMS of the adaptive H2's flaps")
     online_config: str = setting("", doc="ident_node online YAML (empty: ltp_ident's config/online_hub_h2.yaml)")
+    swap_latency: int = setting(
+        1,
+        ge=0,
+        unit="rev",
+        doc="adaptive H2: whole revolutions of rotor time from a due re-design to its swap, the loop held "
+        "while the design runs (repeatable runs); 0: whenever the re-design finishes on this machine",
+    )
     adaptive_hhc: AdaptiveHHCSettings = setting(
         default_factory=lambda: AdaptiveHHCSettings(forgetting=0.98, excitation_deg=0.02, prior_weight=10.0),
         doc="the adaptive HHC's T-matrix estimate",
@@ -236,6 +243,8 @@ def run_sweep(
                         "initial_controller": str(path),
                         "output_dir": str(folder / "online"),
                         "idle_timeout": 3.0,
+                        "lockstep_ack": plan.swap_latency > 0,
+                        "swap_latency": max(plan.swap_latency, 1),
                     },
                 )
             ]
@@ -247,6 +256,7 @@ def run_sweep(
             controller_params={**dict(closed_loop_params or {}), **extra},
             bag=folder / f"bag_{name}",
             companions=comp,
+            sim_params={"await_ack": bool(companions) and plan.swap_latency > 0},
             timeout=1800.0,
         )
         amplitudes[name] = per_revolution(res.series, layout, plan.revolutions)

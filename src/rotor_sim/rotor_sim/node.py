@@ -6,7 +6,11 @@ end of the step in sim time) and ``/clock``; ``/rotor/state`` is latched. Modes:
 ``lockstep``
     After publishing the loads of step s, wait (up to ``command_timeout`` wall seconds) for the
     ``FlapCommand`` of step s + 1, then integrate it. On timeout apply the gate's fallback
-    (``timeout_action``: hold or zero) and count the miss.
+    (``timeout_action``: hold or zero) and count the miss. With ``await_ack`` it also waits (up to
+    ``ack_timeout``) for a ``RotorPhase`` of step s on ``/rotor/lockstep_ack``: an online
+    identification node (``ident_node`` online mode with ``lockstep_ack``) that must see every
+    step, and that holds the loop while a hot swap is due, so that the swap lands at the same step
+    in every run whatever the re-design's wall-clock time.
 ``realtime``
     Paced to the rotor speed; the latest valid command for the step is applied, none is awaited.
     A command missing when its step starts is a missed deadline (``missed_steps``), one arriving
@@ -50,13 +54,14 @@ from rotor_core.topics import (
     TOPIC_DIAGNOSTICS,
     TOPIC_FLAP_COMMAND,
     TOPIC_HUB_LOADS,
+    TOPIC_LOCKSTEP_ACK,
     TOPIC_STATE,
 )
 from rotor_io import Phase
 from rotor_io.bag import LoadSeries, write_bag
 from rotor_io.convert import rclpy_factory
 from rotor_io.ros_node import NodeParameter, ParameterError, ParameterSet, qos_profile, run_node
-from rotor_msgs.msg import BladeLoads, FlapCommand, HubLoads, RotorState
+from rotor_msgs.msg import BladeLoads, FlapCommand, HubLoads, RotorPhase, RotorState
 
 from .command_gate import TIMEOUT_ACTIONS, CommandGate
 from .config import RotorConfig, load_config
@@ -120,6 +125,19 @@ PARAMETERS = (
     ),
     NodeParameter("mode", "lockstep", "stepping mode", choices=MODES, read_only=True),
     NodeParameter("command_timeout", 1.0, "lockstep: wait this long for the next step's command", "s", above=0.0),
+    NodeParameter(
+        "await_ack",
+        False,
+        "lockstep: also wait for each step's RotorPhase on /rotor/lockstep_ack (ident_node online, lockstep_ack)",
+        read_only=True,
+    ),
+    NodeParameter(
+        "ack_timeout",
+        120.0,
+        "lockstep with await_ack: wait this long for a step's acknowledgement (a due hot swap holds it)",
+        "s",
+        above=0.0,
+    ),
     NodeParameter("timeout_action", "hold", "what a missed command applies", choices=TIMEOUT_ACTIONS, read_only=True),
     NodeParameter("revolutions", 0, "revolutions to run; 0: until stopped", "rev", minimum=0, read_only=True),
     NodeParameter("trim", True, "trim at start (ignored when state_file is given)", read_only=True),
@@ -209,6 +227,12 @@ class SimNode(Node):
         self.sub_cmd = self.create_subscription(
             FlapCommand, TOPIC_FLAP_COMMAND, self._on_command, qos_profile(TOPIC_FLAP_COMMAND)
         )
+        self.await_ack = bool(p["await_ack"]) and self.mode == "lockstep"
+        self._acked = -1  # last step acknowledged on /rotor/lockstep_ack
+        self.ack_timeouts = 0
+        self.sub_ack = self.create_subscription(
+            RotorPhase, TOPIC_LOCKSTEP_ACK, self._on_ack, qos_profile(TOPIC_LOCKSTEP_ACK)
+        )
         self._step_ns = 2 * np.pi / (self.sim.omega * self.sim.steps_per_rev) * 1e9
         self._warned_reject = 0
         self.overruns = 0  # realtime: steps the simulator finished after their wall-clock deadline
@@ -229,6 +253,9 @@ class SimNode(Node):
                     f"rejected flap command ({self.gate.counters.last_rejection}); applying the safe command"
                 )
             self._warned_reject = self.gate.counters.rejected
+
+    def _on_ack(self, msg: Any) -> None:
+        self._acked = max(self._acked, int(msg.step))
 
     def _stamp(self, step: int) -> int:
         """End of ``step`` in sim time [ns] (step 0 starts at t = 0 with blade 1 at psi = 0)."""
@@ -259,6 +286,7 @@ class SimNode(Node):
                     ("rejected", c.rejected),
                     ("stale", c.stale),
                     ("overruns", self.overruns),
+                    ("ack_timeouts", self.ack_timeouts),
                     ("max_lag_ms", f"{self.max_lag * 1e3:.2f}"),
                     ("last_rejection", c.last_rejection),
                     ("steps_per_second", f"{rate:.1f}"),
@@ -280,6 +308,7 @@ class SimNode(Node):
             if (
                 self.pub_blade.get_subscription_count() >= int(self.params["min_subscribers"])
                 and self.sub_cmd.get_publisher_count() > 0
+                and (not self.await_ack or self.sub_ack.get_publisher_count() > 0)
             ):
                 settle = time.monotonic() + 0.3
                 while time.monotonic() < settle:
@@ -329,6 +358,8 @@ class SimNode(Node):
                 deadline = time.monotonic() + float(self.params["command_timeout"])
                 while not self.gate.has(next_step) and time.monotonic() < deadline and ok():
                     executor.spin_once(timeout_sec=min(0.01, max(0.0, deadline - time.monotonic())))
+                if self.await_ack:
+                    self._wait_for_ack(executor, out.step)
             elif self.mode == "realtime":
                 lag = time.monotonic() - (start + done * dt_wall)
                 if lag > 0:  # the step took longer than real time allows: the next one starts late
@@ -347,11 +378,27 @@ class SimNode(Node):
         self.get_logger().info(
             f"finished {done} steps in {time.monotonic() - start:.2f} s; missed {c.timeouts}, "
             f"rejected {c.rejected}, late {c.stale}"
+            + (f", unacknowledged {self.ack_timeouts}" if self.params["await_ack"] else "")
             + (f", overruns {self.overruns} (max lag {self.max_lag * 1e3:.2f} ms)" if self.mode == "realtime" else "")
         )
         if self.record_bag and log:
             self._write_log(log)
         return 0
+
+    def _wait_for_ack(self, executor: Executor, step: int) -> None:
+        """Spin until ``step`` is acknowledged; on ``ack_timeout`` count it, log it, stop waiting for acks."""
+        deadline = time.monotonic() + float(self.params["ack_timeout"])
+        while self._acked < step and time.monotonic() < deadline and executor.context.ok():
+            executor.spin_once(timeout_sec=min(0.01, max(0.0, deadline - time.monotonic())))
+        if self._acked < step and executor.context.ok():
+            # The participant is presumed gone: the loop goes on with the commands alone rather
+            # than waiting ack_timeout at every step.
+            self.ack_timeouts += 1
+            self.await_ack = False
+            self.get_logger().error(
+                f"step {step} not acknowledged on {TOPIC_LOCKSTEP_ACK} within ack_timeout; "
+                "no longer waiting for acknowledgements"
+            )
 
     def _write_log(self, log: list[StepOutput]) -> None:
         """Write what was published, as a rig's data logger would: lossless, whatever the subscribers did."""
