@@ -145,6 +145,14 @@ def window_lstsq_times(rows, settings, warm: int) -> np.ndarray:
     return np.array(times) * 1e3
 
 
+def _latency(sweep: dict) -> str:
+    """How the adaptive H2's swaps were timed in the run (sweep.swap_latency; older runs: wall clock)."""
+    latency = sweep.get("swap_latency")
+    if not latency:
+        return "whenever its re-design finished (wall clock: runs not repeatable)"
+    return f"{latency} revolution(s) after they were due, the lockstep loop held meanwhile (repeatable runs)"
+
+
 def sweep_text(results_json: str) -> str:
     """The sweep's goals table from a campaign's results.json (measured over ROS 2 by the campaign)."""
     import json
@@ -167,7 +175,8 @@ def sweep_text(results_json: str) -> str:
         f"Advance ratio {min(sweep['advance_ratio']):.2f}-{max(sweep['advance_ratio']):.2f} over "
         f"{len(sweep['advance_ratio'])} revolutions with a flap-effectiveness fault, each controller over ROS 2 "
         f"(sim_node lockstep, controller_node, ident_node online for the adaptive H2); hub 4/rev reductions in % of "
-        f"the uncontrolled rotor through the same scenario, {g['window']}-revolution windows after the first.\n\n"
+        f"the uncontrolled rotor through the same scenario, {g['window']}-revolution windows after the first. "
+        f"Adaptive H2 swaps {_latency(sweep)}.\n\n"
         "| controller | min FZ window | mean FZ | min MX window | min MY window | revs to recover from the fault "
         "| flap peak [deg] |\n| --- | ---: | ---: | ---: | ---: | ---: | ---: |\n"
         + "\n".join(rows)

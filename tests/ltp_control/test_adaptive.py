@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from ltp_control.hhc import HHCController
 from ltp_control.model import PeriodicStateSpace
 from ltp_control.random_systems import random_periodic_system
 from ltp_control.rotor.adaptive import (
@@ -224,3 +225,31 @@ def test_adaptive_hhc_converges_where_the_fixed_t_matrix_is_wrong():
     assert min(fixed[-10:]) > 0.5 * fixed[0]  # the wrong T-matrix never gets there
     assert max(adaptive[-10:]) < 0.1 * adaptive[0], adaptive[-10:]
     assert rt.law.adaptation.counters.updates >= 20 and rt.law.adaptation.counters.rejected_nonfinite == 0
+
+
+def drifting_baseline_loop(model: str, updates: int = 80):
+    """An HHC loop z = T u + z0_k whose baseline drifts at every update (a flight-condition ramp),
+    started from half the true T-matrix; the T-matrix error of the estimate and the last loads."""
+    rng = np.random.default_rng(7)
+    T = rng.standard_normal((6, 6)) + 3 * np.eye(6)
+    z0, drift = rng.standard_normal(6), 0.05 * rng.standard_normal(6)
+    settings = AdaptiveHHCSettings(forgetting=0.9, excitation_deg=0.5, prior_weight=1.0, model=model)
+    est = TMatrixAdaptation(0.5 * T, settings)
+    hhc = HHCController(0.5 * T, R=1e-6 * np.eye(6), relaxation=0.5)
+    applied, z = np.zeros(6), None
+    for k in range(updates):
+        z = T @ applied + z0 + k * drift
+        hhc = est.revise(hhc, applied, z)
+        applied = hhc.update(z) + est.perturbation()
+    return np.linalg.norm(est.T - T) / np.linalg.norm(T), np.linalg.norm(z) / np.linalg.norm(z0 + updates * drift)
+
+
+def test_local_t_matrix_model_is_not_biased_by_a_drifting_baseline():
+    local_error, local_z = drifting_baseline_loop("local")
+    global_error, _ = drifting_baseline_loop("global")
+    assert local_error < 1e-3, local_error  # measured 5.5e-6 (noise-free pairs)
+    assert global_error > 1.0, global_error  # measured 4.4: the baseline's drift taken for T
+    # the loop follows the ramp with the constant lag of an integrating update (drift / relaxation)
+    assert local_z < 0.1, local_z
+    with pytest.raises(ValueError, match="expected one of"):
+        TMatrixAdaptation.from_meta({"model": "incremental"}, T0=np.eye(2))

@@ -18,3 +18,5 @@ ident_node:
     initial_controller: ""     # online: the controller the loop starts with (its design weights are kept)
     output_dir: online         # online: re-designed controller files and online_history.json
     swap_service: /controller_node/swap_controller
+    lockstep_ack: false        # online, with sim_node await_ack: ack every step, hold the loop for a due hot swap
+    swap_latency: 1            # [rev] online with lockstep_ack: from the revolution a swap is due to its first step

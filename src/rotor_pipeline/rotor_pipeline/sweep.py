@@ -82,7 +82,9 @@ class SweepPlan:
         "while the design runs (repeatable runs); 0: whenever the re-design finishes on this machine",
     )
     adaptive_hhc: AdaptiveHHCSettings = setting(
-        default_factory=lambda: AdaptiveHHCSettings(forgetting=0.98, excitation_deg=0.02, prior_weight=10.0),
+        default_factory=lambda: AdaptiveHHCSettings(
+            forgetting=0.98, excitation_deg=0.02, prior_weight=10.0, model="local"
+        ),
         doc="the adaptive HHC's T-matrix estimate",
     )
     window: int = setting(10, ge=1, unit="rev", doc="revolutions per window of the goals")
@@ -227,7 +229,12 @@ def run_sweep(
     hhc = load_controller(controllers[plan.hhc]).with_meta(**{META_KEY: dataclasses.asdict(plan.adaptive_hhc)})
     runs["adaptive_hhc"] = (hhc.save(folder / "adaptive_hhc.npz"), {}, [])
     online_config = plan.online_config or str(package_file("ltp_ident", "config/online_hub_h2.yaml"))
-    results: dict[str, Any] = {"advance_ratio": mu, "reference": {c: reference[c].tolist() for c in HUB}, "runs": {}}
+    results: dict[str, Any] = {
+        "advance_ratio": mu,
+        "reference": {c: reference[c].tolist() for c in HUB},
+        "swap_latency": plan.swap_latency,
+        "runs": {},
+    }
     amplitudes = {}
     for name in tqdm([k for k in KINDS if k in runs], desc="sweep", unit="run", disable=not progress):
         path, extra, companions = runs[name]
@@ -313,7 +320,13 @@ def report_lines(results: dict[str, Any], figures: Path, harmonic: int) -> list[
     lines += [
         f"Advance ratio {min(results['advance_ratio']):.2f}-{max(results['advance_ratio']):.2f} over "
         f"{len(results['advance_ratio'])} revolutions; reductions of the hub {harmonic}/rev amplitudes in % of the "
-        f"uncontrolled rotor through the same scenario, per {g['window']}-revolution window (negative = raised).",
+        f"uncontrolled rotor through the same scenario, per {g['window']}-revolution window (negative = raised). "
+        + (
+            f"The adaptive H2's swaps land {results['swap_latency']} revolution(s) after they are due (the lockstep "
+            "loop waits for the re-design: repeatable runs)."
+            if results.get("swap_latency")
+            else "The adaptive H2's swaps land when its re-design finishes (wall clock: not repeatable)."
+        ),
         "",
     ]
     rows = []

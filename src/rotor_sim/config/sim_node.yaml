@@ -6,6 +6,8 @@ sim_node:
     overrides: ""              # YAML mapping, e.g. "{operating.advance_ratio: 0.224}"
     mode: lockstep             # lockstep | realtime | fast
     command_timeout: 1.0       # [s] lockstep: wait this long for the next step's command
+    await_ack: false           # lockstep: also wait for each step's ack on /rotor/lockstep_ack (ident_node lockstep_ack)
+    ack_timeout: 120.0         # [s] with await_ack: wait this long for an ack (a due hot swap holds it)
     timeout_action: hold       # hold | zero
     revolutions: 0             # 0: run until stopped
     trim: true                 # trim at start (ignored when state_file is given)

@@ -8,6 +8,13 @@ T. In closed loop the command converges and stops exciting the estimate, so a sm
 perturbation of the commanded harmonics (``excitation_deg`` per coefficient, redrawn at every
 update, not fed back into the HHC iteration) keeps (u, z) informative.
 
+Two regression models (Johnson 1982's global and local forms). ``global``: z = T u + z0 with z0
+constant over the memory. ``local``: successive pairs differenced, z_k - z_{k-1} = T (u_k - u_{k-1}) + c,
+so that a baseline that drifts from update to update at a rate c (a change of flight condition)
+does not enter the estimate of T; z0 then follows as z - T u. In a change the global model is biased twice over: the
+drift of z0 is attributed to T, and the command follows z0, so u and the drift are correlated
+(measured: the sweep's adaptive HHC lost its T-matrix on the return ramp with it).
+
 Bad estimates: a non-finite update, or a covariance whose trace exceeds ``max_covariance`` (the
 classical blow-up of exponential forgetting without excitation) keep the last good T; forgetting
 is suspended while the covariance is at its bound. Each is counted.
@@ -20,12 +27,14 @@ layout) gets it.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Any, Mapping
+from typing import Any, Literal, Mapping
 
 import numpy as np
 from rotor_core.config import config_from_mapping, setting
 
 from ltp_control.hhc import HHCController
+
+TModel = Literal["global", "local"]
 
 META_KEY = "adaptive_hhc"
 """Controller-file meta key of the adaptation settings."""
@@ -36,6 +45,10 @@ class AdaptiveHHCSettings:
     """Settings of the T-matrix estimate (YAML and controller-file layout; degrees at this boundary)."""
 
     forgetting: float = setting(0.9, gt=0.5, le=1.0, doc="forgetting factor per HHC update")
+    model: TModel = setting(
+        "global",
+        doc="global: z = T u + z0 with a constant baseline; local: differences of successive updates",
+    )
     excitation_deg: float = setting(0.1, ge=0, unit="deg", doc="RMS of the random perturbation per command harmonic")
     prior_weight: float = setting(1.0, gt=0, doc="confidence in the initial T-matrix, in updates of unit excitation")
     max_covariance: float = setting(1e8, gt=0, doc="bound on the trace of the estimate's covariance")
@@ -72,13 +85,16 @@ class TMatrixAdaptation:
             raise ValueError(f"T0: expected a finite (nz, nu) matrix, got shape {T0.shape}")
         nz, nu = T0.shape
         self.nu = nu
+        self.local = self.settings.model == "local"
         self.theta = np.vstack([T0.T, np.zeros((1, nz))])  # (nu + 1, nz): [T'; z0']
         # Covariance in rad^2: a unit of excitation is excitation_deg per coefficient (1 deg without).
         unit = np.radians(self.settings.excitation_deg or 1.0) ** 2
         self.P = np.eye(nu + 1) / (self.settings.prior_weight * unit)
-        # The baseline z0 is unknown at first (a prior of zero would make T absorb it): a vague prior,
-        # so that the first pair sets z0 = z - T0 u and T keeps its initial value.
+        # The baseline z0 (local: its drift per update) is unknown at first (a prior of zero would
+        # make T absorb it): a vague prior, so that the first pair sets it and T keeps T0.
         self.P[nu, nu] = 1e12
+        self._last: tuple[np.ndarray, np.ndarray] | None = None  # local: the previous pair
+        self._z0 = np.zeros(nz)  # local: z - T u of the last pair
         self.counters = AdaptationCounters()
         self._rng = np.random.default_rng(self.settings.seed)
 
@@ -90,7 +106,7 @@ class TMatrixAdaptation:
     @property
     def z0(self) -> np.ndarray:
         """Current baseline harmonic estimate (nz,)."""
-        return self.theta[self.nu].copy()
+        return (self._z0 if self.local else self.theta[self.nu]).copy()
 
     def perturbation(self) -> np.ndarray:
         """A fresh random perturbation of the command harmonics [rad], shape (nu,)."""
@@ -105,23 +121,32 @@ class TMatrixAdaptation:
             Whether the estimate changed (False: a bad pair or estimate was refused).
         """
         c, st = self.counters, self.settings
-        phi = np.append(np.asarray(u, dtype=float), 1.0)
-        z = np.asarray(z, dtype=float)
-        if not (np.all(np.isfinite(phi)) and np.all(np.isfinite(z))):
+        u, z = np.asarray(u, dtype=float), np.asarray(z, dtype=float)
+        if not (np.all(np.isfinite(u)) and np.all(np.isfinite(z))):
             c.rejected_nonfinite += 1
             c.last_problem = "non-finite harmonics"
             return False
-        theta, P = self._step(phi, z, st.forgetting)
+        if self.local:
+            last, self._last = self._last, (u.copy(), z.copy())
+            if last is None:  # nothing to difference yet: the baseline only
+                self._z0 = z - self.T @ u
+                return False
+            phi, target = np.append(u - last[0], 1.0), z - last[1]
+        else:
+            phi, target = np.append(u, 1.0), z
+        theta, P = self._step(phi, target, st.forgetting)
         if np.trace(P) > st.max_covariance:
             # Without excitation, forgetting inflates P without bound: forget nothing this time.
             c.covariance_bounded += 1
             c.last_problem = f"covariance trace {np.trace(P):.3g} > {st.max_covariance:.3g}: forgetting suspended"
-            theta, P = self._step(phi, z, 1.0)
+            theta, P = self._step(phi, target, 1.0)
         if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(P))):
             c.rejected_nonfinite += 1
             c.last_problem = "the estimate is not finite"
             return False
         self.theta, self.P = theta, 0.5 * (P + P.T)
+        if self.local:
+            self._z0 = z - self.T @ u
         c.updates += 1
         return True
 
