@@ -55,6 +55,25 @@ def stop(proc) -> str:
     return out
 
 
+def trimmed_state_and_weak_controller(tmp_path):
+    """A trimmed simulator state file and a weak hub controller to start from, with the design
+    weights the re-designs keep (channels sample-major, as the designs')."""
+    from ltp_control.random_systems import random_periodic_system
+    from ltp_control.rotor.controller_file import RotorController
+    from rotor_core.layout import RotorLayout
+    from rotor_sim.simulation import RotorSimulation
+    from rotor_sim.state_file import save_state_file
+
+    sim = RotorSimulation()
+    sim.trim()
+    state = save_state_file(tmp_path / "state.npz", sim)
+    hub = [f"{c}@{l}" for l in range(L) for c in ("FZ", "MX", "MY")]
+    K = random_periodic_system(N, 4, len(hub), 4, spectral_radius=0.5, seed=3)
+    K = K.copy(input_names=hub, output_names=[f"flap.{b}" for b in range(1, 5)], C=K.C * 1e-5, D=K.D * 1e-5)
+    initial = RotorController.from_system(K, RotorLayout(NB, N, L), meta={"design": {"scale": [1.0, 1.5, 1.5] * L}})
+    return state, initial.save(tmp_path / "initial.npz")
+
+
 def test_hot_swap_is_checked_counted_and_bumpless(tmp_path):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -126,24 +145,10 @@ def test_hot_swap_is_checked_counted_and_bumpless(tmp_path):
 @pytest.mark.slow
 def test_ident_node_online_in_closed_loop_with_sim_node(tmp_path):
     """sim_node (lockstep) + controller_node (dither, hot swap) + ident_node online, 25 revolutions."""
-    from ltp_control.random_systems import random_periodic_system
-    from ltp_control.rotor.controller_file import RotorController
-    from rotor_core.layout import RotorLayout
     from rotor_core.resources import package_file
     from rotor_pipeline.closed_loop import run_closed_loop
-    from rotor_sim.simulation import RotorSimulation
-    from rotor_sim.state_file import save_state_file
 
-    sim = RotorSimulation()
-    sim.trim()
-    state = save_state_file(tmp_path / "state.npz", sim)
-    hub = [f"{c}@{l}" for l in range(L) for c in ("FZ", "MX", "MY")]  # sample-major, as the designs
-    K = random_periodic_system(N, 4, len(hub), 4, spectral_radius=0.5, seed=3)
-    K = K.copy(input_names=hub, output_names=[f"flap.{b}" for b in range(1, 5)], C=K.C * 1e-5, D=K.D * 1e-5)
-    # A weak controller to start from, with the design weights the re-designs keep.
-    initial = RotorController.from_system(
-        K, RotorLayout(NB, N, L), meta={"design": {"scale": [1.0, 1.5, 1.5] * L}}
-    ).save(tmp_path / "initial.npz")
+    state, initial = trimmed_state_and_weak_controller(tmp_path)
     online = tmp_path / "online"
     res = run_closed_loop(
         state_file=state,
@@ -228,23 +233,10 @@ def test_lockstep_ack_makes_adaptive_runs_repeatable(tmp_path):
     """With sim_node await_ack and ident_node lockstep_ack a swap lands at the same step whatever the
     re-design's wall-clock time: two runs give the same flaps, and both equal the loop composed
     from the cores in one process (re-designs at revolutions 10 and 15, swaps one revolution later)."""
-    from ltp_control.random_systems import random_periodic_system
-    from ltp_control.rotor.controller_file import RotorController
-    from rotor_core.layout import RotorLayout
     from rotor_core.resources import package_file
     from rotor_pipeline.closed_loop import run_closed_loop
-    from rotor_sim.simulation import RotorSimulation
-    from rotor_sim.state_file import save_state_file
 
-    sim = RotorSimulation()
-    sim.trim()
-    state = save_state_file(tmp_path / "state.npz", sim)
-    hub = [f"{c}@{l}" for l in range(L) for c in ("FZ", "MX", "MY")]  # sample-major, as the designs
-    K = random_periodic_system(N, 4, len(hub), 4, spectral_radius=0.5, seed=3)
-    K = K.copy(input_names=hub, output_names=[f"flap.{b}" for b in range(1, 5)], C=K.C * 1e-5, D=K.D * 1e-5)
-    initial = RotorController.from_system(
-        K, RotorLayout(NB, N, L), meta={"design": {"scale": [1.0, 1.5, 1.5] * L}}
-    ).save(tmp_path / "initial.npz")
+    state, initial = trimmed_state_and_weak_controller(tmp_path)
     config = str(package_file("ltp_ident", "config/online_hub_h2.yaml"))
     revolutions, dither = 18, 0.1
     runs = []
