@@ -183,56 +183,16 @@ def test_ident_node_online_in_closed_loop_with_sim_node(tmp_path):
     assert res.series.num_steps == 25 * N
 
 
-def composed_adaptive_run(state, initial, online_config, out_dir, revolutions, dither_deg, latency):
-    """The loop of sim_node + controller_node + ident_node (lockstep_ack) composed in one process from
-    their cores, with the swap of a re-design due at the end of revolution r taking effect at the
-    first step of revolution r + 1 + latency: the oracle of the ROS run."""
-    from ltp_control.rotor.adaptive import Redesign
-    from ltp_control.rotor.controller_file import load_controller
-    from ltp_control.rotor.hot_swap import SwapGate
-    from ltp_control.rotor.runtime import ControllerRuntime, SafetyLimits
-    from ltp_ident.online_session import OnlineSession, read_online_config
-    from rotor_core.channels import step_vector
-    from rotor_sim.simulation import RotorSimulation
-    from rotor_sim.state_file import load_state_file
-
-    sim = RotorSimulation()
-    sim.restore_state(load_state_file(state))
-    layout = sim.layout
-    ctrl = load_controller(initial)
-    rt = ControllerRuntime(ctrl, SafetyLimits(np.deg2rad(5.0), np.deg2rad(5.0), rearm_steps=24))  # node defaults
-    rt.set_dither(np.deg2rad(dither_deg), 0)
-    rt.activate()
-    gate = SwapGate(layout, min_margin=0.02, flap_limit_deg=5.0)
-    session = OnlineSession(layout, read_online_config(online_config), out_dir, ctrl, initial_file=str(initial))
-    index = layout.channel_index(ctrl.measurements)
-    cmd, flaps, due = np.zeros(layout.num_blades), [], None
-    for _ in range(revolutions * N):
-        o = sim.step(cmd)
-        flaps.append(o.flap_angle)
-        if due is not None and o.step == due[0] - 1:  # the controller is about to command step s*
-            out, event = due[1]
-            if event.file:
-                ok, message = gate.request(rt, event.file, o.azimuth_index, str(initial))
-                session.swapped(event, ok, message, out.controller if out.accepted else None)
-            due = None
-        cmd = rt.update(o.step, o.azimuth_index, step_vector(o.blade_loads, o.hub_loads, o.flap_angle)[index]).copy()
-        ready = session.update(o.step, o.azimuth_index, o.blade_loads, o.flap_angle)
-        first = o.step + 1 + latency * N
-        if session.revert is not None and due is None:
-            event, controller = session.revert
-            session.revert = None
-            due = (first, (Redesign(True, event.reason, controller, None, 0.0, event.revolution), event))
-        elif ready and due is None:
-            due = (first, session.redesign(session.model))
-    return np.array(flaps), session
-
-
 @pytest.mark.filterwarnings("ignore::ltp_control.periodic_eig.PeriodicQRWarning")  # handled; the nodes log it
 def test_lockstep_ack_makes_adaptive_runs_repeatable(tmp_path):
     """With sim_node await_ack and ident_node lockstep_ack a swap lands at the same step whatever the
     re-design's wall-clock time: two runs give the same flaps, and both equal the loop composed
     from the cores in one process (re-designs at revolutions 10 and 15, swaps one revolution later)."""
+    from ltp_control.rotor.runtime import SafetyLimits
+    from rotor_pipeline.composed import composed_run
+    from rotor_sim.simulation import RotorSimulation
+    from rotor_sim.state_file import load_state_file
+
     from rotor_core.resources import package_file
     from rotor_pipeline.closed_loop import run_closed_loop
 
@@ -268,7 +228,13 @@ def test_lockstep_ack_makes_adaptive_runs_repeatable(tmp_path):
         assert "unacknowledged 0" in res.sim_output, res.sim_output[-500:]
         assert res.series.num_steps == revolutions * N
         runs.append((res.series.flap_angle, json.loads((online / "online_history.json").read_text())))
-    composed, session = composed_adaptive_run(state, initial, config, tmp_path / "composed", revolutions, dither, 1)
+    sim = RotorSimulation()
+    sim.restore_state(load_state_file(state))
+    limits = SafetyLimits(np.deg2rad(5.0), np.deg2rad(5.0), rearm_steps=24)  # controller_node's defaults
+    run = composed_run(
+        sim, initial, revolutions, limits=limits, dither_deg=dither, online_config=config, output_dir=tmp_path / "c"
+    )
+    composed, session = run.series.flap_angle, run.session
     swapped = [e["revolution"] for e in runs[0][1]["redesigns"] if e["swapped"]]
     assert swapped == [e.revolution for e in session.events if e.swapped], (runs[0][1]["redesigns"], session.events)
     assert swapped, "no re-design was swapped in: the test would not exercise the hold"
