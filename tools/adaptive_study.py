@@ -40,7 +40,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--config", default="", help="ident_node online YAML (default: the packaged online_hub_h2.yaml)")
     ap.add_argument("--controller", default="", help="the loop's controller file (default: the sweep's fixed design)")
     ap.add_argument("--fixed", action="store_true", help="no online identification: the controller alone")
-    ap.add_argument("--dither-deg", type=float, default=None, help="flap dither RMS [deg] (default: the sweep's)")
+    ap.add_argument(
+        "--dither-deg", type=float, default=None, help="flap dither RMS [deg] (default: the sweep's; --fixed: 0)"
+    )
     ap.add_argument("--latency", type=int, default=1, help="swap latency [rev] (>= 1)")
     ap.add_argument("--no-swap", action="store_true", help="re-design but keep the initial controller in the loop")
     ap.add_argument("--evaluate", action="store_true", help="fly every re-design fixed, without dither, afterwards")
@@ -88,7 +90,8 @@ def study(ns: argparse.Namespace) -> int:
         return run, row, flap
 
     with tempfile.TemporaryDirectory(prefix="adaptive_study_") as tmp:
-        run, row, flap = fly(controller, 0.0 if ns.fixed else dither, online, Path(tmp))
+        fixed_dither = 0.0 if ns.dither_deg is None else ns.dither_deg  # --fixed: no dither unless asked
+        run, row, flap = fly(controller, fixed_dither if ns.fixed else dither, online, Path(tmp))
         print(_line(Path(controller).name + ("" if ns.fixed else " + online"), row, flap))
         events = [] if run.session is None else run.session.events
         for e in events:
