@@ -29,3 +29,10 @@ def write_section(title: str, body: str) -> None:
     else:
         text = text.rstrip() + "\n\n" + section
     RESULTS.write_text(text)
+
+
+def publish(title: str, body: str, *, write: bool = True) -> None:
+    """Print a benchmark's section and, with ``write``, put it into RESULTS.md."""
+    if write:
+        write_section(title, body)
+    print(body)

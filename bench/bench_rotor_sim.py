@@ -37,7 +37,7 @@ from rotor_sim.excitation import flap_schedule  # noqa: E402
 from rotor_sim.experiment import run_ensemble  # noqa: E402
 from rotor_sim.reference import thesis_reference  # noqa: E402
 from rotor_sim.simulation import RotorSimulation  # noqa: E402
-from _results import write_section  # noqa: E402
+from _results import publish  # noqa: E402
 
 TITLE = "rotor_sim: simulator speed, accuracy, ensembles, validation (bench_rotor_sim.py)"
 THESIS_MU = (0.28, 0.224, 0.17)
@@ -348,8 +348,7 @@ def main() -> None:
     for i, (name, row) in enumerate(zip(names, sens)):
         lines.append(f"| {name} | " + " | ".join(f"{v:.1f} ({thesis[i][j]:.1f})" for j, v in enumerate(row)) + " |")
     body = "\n".join(lines)
-    write_section(TITLE, body)
-    print(body)
+    publish(TITLE, body)
 
 
 if __name__ == "__main__":

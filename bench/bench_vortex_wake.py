@@ -33,7 +33,7 @@ from bench_rotor_sim import sensitivity, timed_revs  # noqa: E402
 from rotor_sim.config import default_config  # noqa: E402
 from rotor_sim.reference import thesis_reference  # noqa: E402
 from rotor_sim.simulation import RotorSimulation  # noqa: E402
-from _results import write_section  # noqa: E402
+from _results import publish  # noqa: E402
 
 TITLE = "vortex_wake: prescribed tip-vortex wake vs Peters-He (bench_vortex_wake.py)"
 BVI = {"operating__advance_ratio": 0.15, "operating__shaft_tilt_deg": -4.0}  # descent: shaft aft
@@ -179,9 +179,7 @@ def main() -> None:
         f"| Peters-He, mu 0.15, shaft 4 deg aft | {ph_bvi[2]:.2f} | {ph_bvi[3]:.2f} |",
     ]
     body = "\n".join(lines)
-    if not args.no_write:
-        write_section(TITLE, body)
-    print(body)
+    publish(TITLE, body, write=not args.no_write)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 
-from _results import write_section  # noqa: E402
+from _results import publish  # noqa: E402
 from rotor_pipeline.campaign import harmonic_table  # noqa: E402
 from rotor_pipeline.closed_loop import run_closed_loop  # noqa: E402
 
@@ -101,9 +101,7 @@ def main() -> None:
         + " [N, N m].",
     ]
     body = "\n".join(lines)
-    if not args.no_write:
-        write_section(TITLE, body)
-    print(body)
+    publish(TITLE, body, write=not args.no_write)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ from ltp_control.rotor.runtime import ControllerRuntime, SafetyLimits
 from ltp_ident.online_session import OnlineSession, SessionEvent, read_online_config
 from rotor_core.channels import step_vector
 from rotor_io.bag import LoadSeries
+from rotor_sim.experiment import series_from_steps
 from rotor_sim.simulation import RotorSimulation
 
 
@@ -112,14 +113,5 @@ def composed_run(
         elif ready and due is None and session.model is not None:
             out, event = session.redesign(session.model)
             due = (first, out, event)
-    steps = np.array([o.step for o in outs])
-    series = LoadSeries(
-        steps_per_rev=N,
-        step=steps,
-        azimuth_index=np.array([o.azimuth_index for o in outs]),
-        stamp_ns=np.zeros(steps.size, dtype=np.int64),
-        blade_loads=np.stack([o.blade_loads for o in outs]),
-        flap_angle=np.stack([o.flap_angle for o in outs]),
-        hub_loads=np.stack([o.hub_loads for o in outs]),
-    )
+    series = series_from_steps(sim, outs)
     return ComposedRun(series, session)

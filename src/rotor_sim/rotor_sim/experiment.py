@@ -15,7 +15,7 @@ import math
 import os
 import threading
 from pathlib import Path
-from typing import Any, Iterator, Mapping
+from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 import yaml
@@ -24,7 +24,7 @@ from rotor_io.bag import LoadSeries, write_bag
 
 from .config import RotorConfig, rotor_config
 from .excitation import Excitation, excitation_from_mapping, flap_schedule
-from .simulation import RotorSimulation
+from .simulation import RotorSimulation, StepOutput
 
 MANIFEST_NAME = "manifest.yaml"
 MANIFEST_FORMAT = "rotor_sim.experiment/1"
@@ -43,6 +43,12 @@ def series_from_run(sim: RotorSimulation, out: Mapping[str, np.ndarray]) -> Load
         flap_angle=out["flap_angle"],
         hub_loads=out["hub_loads"],
     )
+
+
+def series_from_steps(sim: RotorSimulation, steps: Sequence[StepOutput]) -> LoadSeries:
+    """The :class:`rotor_io.bag.LoadSeries` of steps taken one by one with :meth:`RotorSimulation.step`."""
+    fields = ("step", "azimuth_index", "blade_loads", "flap_angle", "hub_loads")
+    return series_from_run(sim, {f: np.array([getattr(o, f) for o in steps]) for f in fields})
 
 
 _LOCAL = threading.local()

@@ -58,13 +58,14 @@ from rotor_core.topics import (
     TOPIC_STATE,
 )
 from rotor_io import Phase
-from rotor_io.bag import LoadSeries, write_bag
+from rotor_io.bag import write_bag
 from rotor_io.convert import rclpy_factory
 from rotor_io.ros_node import NodeParameter, ParameterError, ParameterSet, qos_profile, run_node
 from rotor_msgs.msg import BladeLoads, FlapCommand, HubLoads, RotorPhase, RotorState
 
 from .command_gate import TIMEOUT_ACTIONS, CommandGate
 from .config import RotorConfig, load_config
+from .experiment import series_from_steps
 from .scenario import trim_table
 from .simulation import RotorSimulation, SimulationDiverged, StepOutput
 from .state_file import load_state_file
@@ -230,9 +231,10 @@ class SimNode(Node):
         self.await_ack = bool(p["await_ack"]) and self.mode == "lockstep"
         self._acked = -1  # last step acknowledged on /rotor/lockstep_ack
         self.ack_timeouts = 0
-        self.sub_ack = self.create_subscription(
-            RotorPhase, TOPIC_LOCKSTEP_ACK, self._on_ack, qos_profile(TOPIC_LOCKSTEP_ACK)
-        )
+        if self.await_ack:
+            self.sub_ack = self.create_subscription(
+                RotorPhase, TOPIC_LOCKSTEP_ACK, self._on_ack, qos_profile(TOPIC_LOCKSTEP_ACK)
+            )
         self._step_ns = 2 * np.pi / (self.sim.omega * self.sim.steps_per_rev) * 1e9
         self._warned_reject = 0
         self.overruns = 0  # realtime: steps the simulator finished after their wall-clock deadline
@@ -402,15 +404,6 @@ class SimNode(Node):
 
     def _write_log(self, log: list[StepOutput]) -> None:
         """Write what was published, as a rig's data logger would: lossless, whatever the subscribers did."""
-        steps = np.array([o.step for o in log])
-        series = LoadSeries(
-            steps_per_rev=self.sim.steps_per_rev,
-            step=steps,
-            azimuth_index=np.array([o.azimuth_index for o in log]),
-            stamp_ns=np.round((steps + 1) * self._step_ns).astype(np.int64),
-            blade_loads=np.stack([o.blade_loads for o in log]),
-            flap_angle=np.stack([o.flap_angle for o in log]),
-            hub_loads=np.stack([o.hub_loads for o in log]),
-        )
+        series = series_from_steps(self.sim, log)
         write_bag(self.record_bag, series, rotor_state=self.sim.rotor_state())
         self.get_logger().info(f"recorded {len(log)} steps to {self.record_bag}")

@@ -9,11 +9,12 @@ perturbation of the commanded harmonics (``excitation_deg`` per coefficient, red
 update, not fed back into the HHC iteration) keeps (u, z) informative.
 
 Two regression models (Johnson 1982's global and local forms). ``global``: z = T u + z0 with z0
-constant over the memory. ``local``: successive pairs differenced, z_k - z_{k-1} = T (u_k - u_{k-1}) + c,
-so that a baseline that drifts from update to update at a rate c (a change of flight condition)
-does not enter the estimate of T; z0 then follows as z - T u. In a change the global model is biased twice over: the
-drift of z0 is attributed to T, and the command follows z0, so u and the drift are correlated
-(measured: the sweep's adaptive HHC lost its T-matrix on the return ramp with it).
+constant over the memory. ``local``: successive pairs differenced,
+z_k - z_{k-1} = T (u_k - u_{k-1}) + c, so that a baseline drifting from update to update at a
+rate c (a change of flight condition) does not enter the estimate of T; z0 then follows as
+z - T u. In a change the global model is biased twice over: the drift of z0 is attributed to T,
+and the command follows z0, so u and the drift are correlated (measured: the sweep's adaptive
+HHC lost its T-matrix on the return ramp with it).
 
 Bad estimates: a non-finite update, or a covariance whose trace exceeds ``max_covariance`` (the
 classical blow-up of exponential forgetting without excitation) keep the last good T; forgetting
