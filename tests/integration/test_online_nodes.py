@@ -240,3 +240,21 @@ def test_lockstep_ack_makes_adaptive_runs_repeatable(tmp_path):
     assert swapped, "no re-design was swapped in: the test would not exercise the hold"
     np.testing.assert_array_equal(runs[0][0], runs[1][0])
     np.testing.assert_allclose(runs[0][0], composed, rtol=0, atol=1e-12)
+
+
+def test_await_ack_without_an_acknowledging_node_steps_on(tmp_path):
+    """sim_node await_ack with nobody acknowledging (ident_node not started, or gone): one
+    ack_timeout, counted and logged, then the loop runs on the commands alone to the end."""
+    from rotor_pipeline.closed_loop import run_closed_loop
+
+    state, initial = trimmed_state_and_weak_controller(tmp_path)
+    res = run_closed_loop(
+        state_file=state,
+        revolutions=3,
+        controller_file=initial,
+        sim_params={"await_ack": True, "ack_timeout": 0.5, "startup_timeout": 2.0},
+        timeout=120.0,
+    )
+    assert res.series.num_steps == 3 * N
+    assert "unacknowledged 1" in res.sim_output, res.sim_output[-800:]
+    assert "no longer waiting for acknowledgements" in res.sim_output
