@@ -23,6 +23,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from ltp_control.rotor.hot_swap import MATCH_REVOLUTIONS
 from ltp_control.rotor.runtime import SafetyLimits
 from rotor_core.resources import package_file
 from rotor_pipeline.composed import composed_run
@@ -43,7 +44,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--dither-deg", type=float, default=None, help="flap dither RMS [deg] (default: the sweep's; --fixed: 0)"
     )
+    ap.add_argument("--dither-seed", type=int, default=0, help="seed of the dither (controller_node dither_seed)")
     ap.add_argument("--latency", type=int, default=1, help="swap latency [rev] (>= 1)")
+    ap.add_argument(
+        "--prior",
+        default=None,
+        help="online prior file (default: the campaign's sweep/online_prior.npz, as the demo; 'none': without)",
+    )
+    ap.add_argument(
+        "--match", type=int, default=MATCH_REVOLUTIONS, help="revolutions of free response a swap matches (>= 1)"
+    )
     ap.add_argument("--no-swap", action="store_true", help="re-design but keep the initial controller in the loop")
     ap.add_argument("--evaluate", action="store_true", help="fly every re-design fixed, without dither, afterwards")
     ns = ap.parse_args(argv)
@@ -69,6 +79,12 @@ def study(ns: argparse.Namespace) -> int:
     controller = ns.controller or str(ns.campaign / "controllers" / f"{plan.fixed}.npz")
     online = None if ns.fixed else (ns.config or str(package_file("ltp_ident", "config/online_hub_h2.yaml")))
     dither = plan.dither_deg if ns.dither_deg is None else ns.dither_deg
+    prior = ns.prior
+    if prior is None:
+        built = ns.campaign / "sweep" / "online_prior.npz"
+        prior = str(built) if built.is_file() else None
+    elif prior == "none":
+        prior = None
 
     def fly(ctrl: str, dither_deg: float, online_config: str | None, out: Path):
         sim = RotorSimulation(load_rotor_config(None, overrides))
@@ -79,9 +95,12 @@ def study(ns: argparse.Namespace) -> int:
             plan.revolutions,
             limits=limits,
             dither_deg=dither_deg,
+            dither_seed=ns.dither_seed,
             online_config=online_config,
+            online_prior=prior if online_config else None,
             output_dir=out,
             swap_latency=ns.latency,
+            swap_match_revolutions=ns.match,
             swaps=not ns.no_swap,
         )
         amp = per_revolution(run.series, sim.layout, plan.revolutions)

@@ -100,6 +100,21 @@ def test_designer_accepts_checked_designs_and_keeps_the_last_good_one():
     assert second.controller.meta["design"]["scale"] == first.controller.meta["design"]["scale"]
 
 
+def test_a_design_must_also_pass_on_the_other_models():
+    """The re-design on one model, checked also on another (the recorded plant): refused when it
+    destabilizes that one (flaps thirty times stronger), with the model's name and the reason."""
+    settings = AdaptiveSettings(min_margin=0.01, flap_limit_deg=50.0)
+    weak, strong, base = hub_plant(), hub_plant(gain=30.0), baseline()
+    K = design_controller(weak, SPEC, LAYOUT, baseline=base).controller
+    other = closed_loop_check(strong, K, base, SPEC, LAYOUT, min_margin=0.01, flap_limit_deg=50.0)
+    assert not other.passed and "spectral radius" in other.reason  # the premise
+    des = AdaptiveDesigner(SPEC, LAYOUT, settings)
+    out = des.redesign(weak, base, also=[("recorded plant", strong, base)])
+    assert not out.accepted and out.reason.startswith("on the recorded plant: closed-loop spectral radius")
+    assert des.controller is None and des.counters.refused == 1
+    assert AdaptiveDesigner(SPEC, LAYOUT, settings).redesign(weak, base, also=[("itself", weak, base)]).accepted
+
+
 def test_check_record_is_required():
     K = design_controller(hub_plant(), SPEC, LAYOUT, baseline=baseline()).controller
     assert "unchecked" in check_record_problem(K, min_margin=0.01, flap_limit_deg=5.0)
@@ -148,6 +163,21 @@ def test_swap_to_the_same_controller_is_exact_and_to_a_neighbour_nearly_bumpless
             rt.set_controller(other)
         jumps[label] = np.linalg.norm(run(rt, y_of, N, step0=5 * N + 7, k0=k) - expected[5 * N + 7 : 6 * N + 7])
     assert mismatch < 0.3 and jumps["matched"] < 0.5 * jumps["zero"], (mismatch, jumps)
+
+
+def test_swap_matches_the_free_response_over_the_given_revolutions():
+    P, base = hub_plant(), baseline()
+    ctrl = design_controller(P, SPEC, LAYOUT, baseline=base).controller
+    other = design_controller(hub_plant(seed=0, gain=1.1), SPEC, LAYOUT, baseline=base).controller
+    Y = np.random.default_rng(3).standard_normal((3 * N, len(HUB)))
+    for revolutions in (1, 4):
+        rt = ControllerRuntime(ctrl, SafetyLimits(1e9, 1e9))
+        rt.activate()
+        run(rt, lambda t: Y[t], 2 * N + 5)
+        x_old = rt.law.state
+        expected = matched_state(ctrl.system, x_old, other.system, 5, revolutions * N)
+        assert swap(rt, other, next_azimuth=5, match_revolutions=revolutions) == pytest.approx(expected[1], rel=1e-12)
+        np.testing.assert_allclose(rt.law.state, expected[0], rtol=1e-12, atol=1e-14)
 
 
 def test_matched_state_between_different_orders():

@@ -66,13 +66,31 @@ def test_a_swap_that_raises_the_measured_vibration_is_swapped_back(session):
     _feed(session, pattern, 1.0, 5)
     _swap_in(session, 5)
     assert session.running_file == "adaptive_rev0005.npz"
-    _feed(session, pattern, 3.0, 4, offset=5)  # the swap's own revolution, then 3 of probation
+    settle = session.config.adaptive.probation_settle
+    assert settle == 2
+    # the swap's own revolution and the settling ones are not judged, then 3 of probation
+    _feed(session, pattern, 3.0, 1 + settle + 2, offset=5)
+    assert session.revert is None
+    _feed(session, pattern, 3.0, 1, offset=5 + 1 + settle + 2)
     assert session.revert is not None
     event, controller = session.revert
     assert (event.kind, event.file, controller) == ("revert", "initial.npz", None)
     assert "back to the initial controller" in event.reason and event in session.events
     # re-designs pause for two periods while the data of the refused controller reach the model
     assert session._hold_until == len(session.vibration) + 2 * session.config.adaptive.every_revolutions
+
+
+def test_the_switch_transient_is_not_judged(session):
+    """A rise only in the swap's revolution and the settling ones after it (the bumpless switch's
+    residual transient) keeps the swapped-in controller."""
+    pattern = _pattern()
+    _feed(session, pattern, 1.0, 5)
+    _swap_in(session, 5)
+    settle = session.config.adaptive.probation_settle
+    _feed(session, pattern, 5.0, 1 + settle, offset=5)
+    _feed(session, pattern, 1.0, 4, offset=5 + 1 + settle)
+    assert session.revert is None and session._probation is None
+    assert session.running_file == "adaptive_rev0005.npz"
 
 
 def test_a_swap_within_the_allowed_rise_is_kept(session):
@@ -107,7 +125,7 @@ def test_the_revert_goes_to_the_initial_controller_not_an_earlier_redesign(sessi
     _swap_in(session, 5)
     _feed(session, pattern, 1.0, 6, offset=5)  # kept
     _swap_in(session, 11)
-    _feed(session, pattern, 3.0, 5, offset=11)
+    _feed(session, pattern, 3.0, 6, offset=11)  # the swap's, 2 settling and 3 judged revolutions
     assert session.revert is not None and session.revert[0].file == "initial.npz"
 
 
@@ -120,7 +138,7 @@ def test_without_an_initial_file_the_previous_controller_comes_back(tmp_path):
     assert session._probation is None
     _feed(session, pattern, 1.0, 6, offset=5)
     _swap_in(session, 11)
-    _feed(session, pattern, 3.0, 5, offset=11)
+    _feed(session, pattern, 3.0, 6, offset=11)  # the swap's, 2 settling and 3 judged revolutions
     assert session.revert is not None and session.revert[0].file == "adaptive_rev0005.npz"
     assert "back to the previous controller" in session.revert[0].reason
 

@@ -15,3 +15,4 @@ controller_node:
     dither_deg: 0.0            # RMS of a white dither on the closed-loop commands (online identification)
     dither_seed: 0
     swap_min_margin: 0.02      # closed-loop margin a hot-swapped controller's check record must show
+    swap_match_revolutions: 4  # [rev] free response a swapped-in controller's starting state matches

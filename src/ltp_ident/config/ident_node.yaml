@@ -15,6 +15,7 @@ ident_node:
     idle_timeout: 0.0          # [s] identify when no data came for this long (0: only on ~/identify)
     mode: batch                # batch | online (recursive identification and adaptive re-design in the loop)
     online_config: ""          # online: YAML with online / adaptive / design sections (ltp_ident.online_session)
+    online_prior: ""           # online: prior of recorded open-loop runs (ltp-ident online-prior); "": the YAML's
     initial_controller: ""     # online: the controller the loop starts with (its design weights are kept)
     output_dir: online         # online: re-designed controller files and online_history.json
     swap_service: /controller_node/swap_controller

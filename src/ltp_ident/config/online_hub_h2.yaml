@@ -7,6 +7,9 @@ online:                        # ltp_ident.online.OnlineSettings
   input_lags: 6
   coefficient_harmonics: 3
   forgetting: 0.9              # per revolution: memory 10 revolutions
+  prior_revolutions: 3         # weight of the online prior (ident_node online_prior) in revolutions of its
+                               # recording; a revolution informs as its flap excitation squared (0.02 deg of
+                               # dither against 1.4 deg recorded: 2e-4 recorded revolutions)
   min_excitation_deg: 0.01     # the controller node's dither must keep the flaps' aperiodic RMS above this
 adaptive:                      # ltp_control.rotor.adaptive.AdaptiveSettings
   every_revolutions: 5

@@ -7,6 +7,9 @@ Subcommands
     orders    Singular values of all phases and validation error versus order.
     rotor     Turn a one-flap model into the Nb-flap rotor model (thesis Eq. 4.6), optionally with
               fixed-frame hub-load outputs, for ``ltp-control design``.
+    online-prior
+              What an open-loop ensemble knows about the online load law, as a prior for
+              ``ident_node --mode online`` in closed loop (:mod:`ltp_ident.online_prior`).
 
 The configuration file (``-c``, YAML) is described in :mod:`ltp_ident.config`; ``--set
 SECTION.KEY=VALUE`` overrides one of its keys. Relative paths are taken from the working
@@ -39,7 +42,15 @@ from ltp_control.model import PeriodicStateSpace
 from . import config as config_doc
 from .config import DataSection, IdentConfig, Recording, read_ident_config
 from .input_lsq import IdentificationWarning
-from .ensemble import Ensemble, channel_base, ensemble_from_bags, input_channels, output_channels, remove_periodic_mean
+from .ensemble import (
+    Ensemble,
+    bag_runs,
+    channel_base,
+    ensemble_from_bags,
+    input_channels,
+    output_channels,
+    remove_periodic_mean,
+)
 from .metrics import predict, validation_table
 from .moesp import METHODS, MoespDiagnostics, periodic_moesp, periodic_moesp_orders
 from .rotor import hub_model, model_layout, rotor_model
@@ -446,6 +457,32 @@ def cmd_rotor(ns: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_online_prior(ns: argparse.Namespace) -> int:
+    """Build the online estimator's prior from recorded open-loop runs."""
+    from rotor_core.resources import package_file
+    from rotor_io.bag import read_bag
+
+    from .online_prior import online_prior
+    from .online_session import read_online_config
+
+    config = read_online_config(ns.config or package_file("ltp_ident", "config/online_hub_h2.yaml"))
+    runs = bag_runs(ns.bags)
+    if not runs:
+        raise ValueError("--bags: no runs")
+    series = [read_bag(r)[0] for r in tqdm(runs, desc="reading bags", unit="bag", disable=None)]
+    first = series[0]
+    layout = RotorLayout(first.blade_loads.shape[2], first.steps_per_rev, first.blade_loads.shape[1])
+    prior = online_prior(layout, config.online, series)
+    path = prior.save(ns.out)
+    w = config.online.prior_revolutions
+    print(
+        f"online prior from {len(runs)} runs, {prior.revolutions} revolutions: {prior.information.shape[0]} "
+        f"coefficients x {prior.moment.shape[1]} load samples -> {path}"
+        + ("" if w > 0 else "; note: the configuration's online.prior_revolutions is 0, so it would not be used")
+    )
+    return 0
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -529,6 +566,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hub", help="replace blade outputs by fixed-frame hub loads, e.g. FZ,MX,MY")
     p.add_argument("--out", "-o", required=True, help="rotor model .npz to write")
     p.set_defaults(func=cmd_rotor)
+    p = sub.add_parser(
+        "online-prior",
+        help="prior of the online estimator from recorded open-loop runs",
+        description=(cmd_online_prior.__doc__ or "")
+        + " The runs' information about the load law's dynamic coefficients (the per-azimuth bias left "
+        "free) is weighted by the online configuration's online.prior_revolutions; give the file to "
+        "ident_node (online_prior) or the configuration (prior).",
+    )
+    p.add_argument(
+        "--bags", nargs="+", required=True, help="rosbag2 run directories or experiment folders (manifest.yaml)"
+    )
+    p.add_argument("--config", "-c", help="online YAML (default: the packaged config/online_hub_h2.yaml)")
+    p.add_argument("--out", "-o", required=True, help="prior .npz to write")
+    p.set_defaults(func=cmd_online_prior)
     return parser
 
 

@@ -508,6 +508,30 @@ def ensemble_from_series(
     )
 
 
+def bag_runs(paths: Sequence[str | Path]) -> list[Path]:
+    """The run bags of bag directories and experiment folders, in order.
+
+    An experiment folder (``rotor-sim experiment``) holds a ``manifest.yaml`` listing its runs'
+    bag directories; any other directory is taken as one bag.
+    """
+    import yaml
+
+    runs: list[Path] = []
+    for p in map(Path, paths):
+        manifest = p / "manifest.yaml"
+        if manifest.is_file():
+            try:
+                entries = yaml.safe_load(manifest.read_text())["runs"]
+                runs.extend(p / str(e["path"]) for e in entries)
+            except (yaml.YAMLError, KeyError, TypeError) as exc:
+                raise ValueError(f"{manifest}: not an experiment manifest ({exc})") from None
+        elif p.is_dir():
+            runs.append(p)
+        else:
+            raise FileNotFoundError(f"{p}: no such bag directory or experiment folder")
+    return runs
+
+
 def ensemble_from_bags(
     paths: Sequence[str | Path],
     inputs: Sequence[str],

@@ -43,6 +43,7 @@ from .config import channel_check
 from .ensemble import ensemble_from_series, remove_periodic_mean
 from .input_lsq import IdentificationWarning
 from .moesp import METHODS, SCALINGS, periodic_moesp
+from .online_prior import load_online_prior
 from .online_session import OnlineSession, read_online_config
 
 PARAMETERS: tuple[NodeParameter, ...] = (
@@ -81,6 +82,12 @@ PARAMETERS: tuple[NodeParameter, ...] = (
         read_only=True,
     ),
     NodeParameter("online_config", "", "online mode: YAML with online / adaptive / design sections", read_only=True),
+    NodeParameter(
+        "online_prior",
+        "",
+        "online mode: prior file of recorded open-loop runs (ltp-ident online-prior; overrides the YAML's prior)",
+        read_only=True,
+    ),
     NodeParameter(
         "initial_controller", "", "online mode: the loop's first controller (its weights are kept)", read_only=True
     ),
@@ -249,6 +256,8 @@ class OnlineRunner:
         try:
             config = read_online_config(p["online_config"])
             initial = load_controller(p["initial_controller"]) if p["initial_controller"] else None
+            prior_file = p["online_prior"] or config.prior
+            self.prior = load_online_prior(prior_file) if prior_file else None
         except (ValueError, FileNotFoundError) as exc:
             raise ParameterError(f"online mode: {exc}") from None
         self.initial = initial
@@ -282,7 +291,9 @@ class OnlineRunner:
             if self.session is None:
                 layout = RotorLayout(int(msg.num_blades), int(msg.phase.steps_per_rev), int(msg.samples_per_step))
                 first = self.node.params["initial_controller"]
-                self.session = OnlineSession(layout, self.config, self.output_dir, self.initial, initial_file=first)
+                self.session = OnlineSession(
+                    layout, self.config, self.output_dir, self.initial, initial_file=first, prior=self.prior
+                )
             self.last_rx = time.monotonic()
             step = int(msg.phase.step)
             due = self.session.update(step, int(msg.phase.azimuth_index), loads, flaps)

@@ -45,7 +45,9 @@ counted in :class:`EstimatorHealth`, and a burst of them is one event for the lo
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg.blas
@@ -57,6 +59,8 @@ from rotor_core.layout import RotorLayout
 
 from ltp_control.model import PeriodicStateSpace
 
+if TYPE_CHECKING:
+    from .online_prior import OnlinePrior
 from .blade_arx import (
     FLAP_UNIT,
     ArxStructure,
@@ -99,6 +103,9 @@ class OnlineSettings:
     )
     change_memory: float = setting(0.05, ge=0, le=1, doc="share of the information kept after an abrupt change")
     change_warmup: int = setting(4, ge=1, doc="revolutions after an abrupt change before an estimate can be accepted")
+    prior_revolutions: float = setting(
+        0.0, ge=0, unit="rev", doc="weight of the prior (OnlinePrior) in revolutions of its recorded data; 0: none"
+    )
 
 
 @dataclass
@@ -198,7 +205,9 @@ class OnlineEstimator:
         component about its mean over the first revolution.
     """
 
-    def __init__(self, layout: RotorLayout, settings: OnlineSettings | None = None, scale=None) -> None:
+    def __init__(
+        self, layout: RotorLayout, settings: OnlineSettings | None = None, scale=None, prior: OnlinePrior | None = None
+    ) -> None:
         self.settings = st = settings or OnlineSettings()
         self.s = s = ArxStructure(
             layout,
@@ -216,6 +225,7 @@ class OnlineEstimator:
         self.health = EstimatorHealth()
         self._scale = None if scale is None else np.repeat(np.asarray(scale, dtype=float), L)
         self._offset: np.ndarray | None = None  # per-blade output mean of the first revolution
+        self.prior = prior
         self._basis = azimuth_basis(N, st.coefficient_harmonics)  # (N, nf)
         nx = N + (s.n_phi - 1) * self._basis.shape[1]
         self.R = np.zeros((nx, nx), order="F")  # upper triangle only (BLAS syrk)
@@ -251,6 +261,10 @@ class OnlineEstimator:
         psi = layout.sample_azimuth(np.arange(N)[:, None], np.arange(L)[None, :])
         self._hub = hub_matrix(layout.blade_azimuths(psi))[:, :, HUB_INDEX][..., s.component_index]  # (N, L, 3, Nb, C)
         self.history: list[dict] = []
+        if prior is not None:
+            prior.check(self)
+            if st.prior_revolutions > 0:  # its information is in its units: the loads take them
+                self._offset, self._scale = prior.offset.copy(), prior.scale.copy()
 
     # ------------------------------------------------------------------ properties
     @property
@@ -261,6 +275,21 @@ class OnlineEstimator:
     def model(self) -> OnlineModel | None:
         """The last accepted estimate (None before the first)."""
         return self._good
+
+    @property
+    def load_normalization(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(offset, scale) of the per-blade loads in the regression [N, N m] (None before the first revolution)."""
+        if self._offset is None or self._scale is None:
+            return None
+        return self._offset.copy(), self._scale.copy()
+
+    def normal_equations(self) -> tuple[np.ndarray, np.ndarray]:
+        """R = X'X (full, symmetric) and S = X'Y of the regression with every buffered step added
+        and the forgetting applied; the first N rows and columns are the per-azimuth bias."""
+        self._restart()  # the buffered steps of an unfinished revolution go in (its lags are kept out)
+        self._fold_forgetting()
+        R = np.triu(self.R)
+        return R + R.T - np.diag(np.diag(R)), self.S.copy()
 
     @property
     def excitation_deg(self) -> float:
@@ -396,18 +425,43 @@ class OnlineEstimator:
         self._fold_forgetting()
         A = self.R.copy(order="F")  # upper triangular: dsyrk fills only that triangle, the rest stays 0
         A.flat[:: A.shape[0] + 1] += self._rho
+        S = self.S
+        w = self.settings.prior_revolutions
+        if self.prior is not None and w > 0:  # a Gaussian prior on the load law (ltp_ident.online_prior)
+            A[N:, N:] += w * self.prior.information
+            S = S.copy()
+            S[N:] += w * self.prior.moment
         absA = np.abs(A)
         anorm = float(np.max(absA.sum(axis=0) + absA.sum(axis=1) - np.diag(absA)))  # 1-norm of the symmetric matrix
         c, info = scipy.linalg.lapack.dpotrf(A, lower=0, clean=0, overwrite_a=1)
-        if info != 0 or not np.all(np.isfinite(self.S)):
+        if info != 0 or not np.all(np.isfinite(S)):
             return np.full_like(self.theta, np.nan), float("inf")
         rcond, _ = scipy.linalg.lapack.dpocon(c, anorm)
-        Th, _ = scipy.linalg.lapack.dpotrs(c, self.S)
+        Th, _ = scipy.linalg.lapack.dpotrs(c, S)
+        return self._expand(Th[:N], Th[N:]), (1.0 / rcond if rcond > 0 else float("inf"))
+
+    def _expand(self, bias: np.ndarray, coefficients: np.ndarray) -> np.ndarray:
+        """theta (N, n_phi, p) at every azimuth step from the bias (N, p) and the basis coefficients."""
         nf = self._basis.shape[1]
         theta = np.empty_like(self.theta)
-        theta[:, 0] = Th[:N]
-        theta[:, 1:] = np.einsum("qf,ifp->qip", self._basis, Th[N:].reshape(-1, nf, Th.shape[1]))
-        return theta, (1.0 / rcond if rcond > 0 else float("inf"))
+        theta[:, 0] = bias
+        theta[:, 1:] = np.einsum("qf,ifp->qip", self._basis, coefficients.reshape(-1, nf, coefficients.shape[1]))
+        return theta
+
+    def prior_model(self) -> OnlineModel | None:
+        """The accepted model with the prior's load law (its mean) in place of the estimate's; the
+        bias, baseline and flap effectiveness stay the estimate's. None without a weighted prior
+        or before the first accepted estimate.
+
+        What the rotor would be if the recorded plant were still right (with today's baseline and
+        flaps): a second model a re-design is checked on (:class:`ltp_ident.online_session.OnlineSession`).
+        """
+        good, prior = self._good, self.prior
+        if good is None or prior is None or self.settings.prior_revolutions <= 0:
+            return None
+        mean = np.linalg.solve(prior.information, prior.moment)
+        theta = self._expand(good.theta[:, 0], mean)
+        return dataclasses.replace(good, theta=theta)
 
     def _process(self, complete: bool) -> float:
         """Add the buffered steps of this revolution to the normal equations; return the relative

@@ -23,6 +23,7 @@ initial controller file, the previous controller comes back.
 The configuration file (YAML, :class:`OnlineConfig`)::
 
     online: {forgetting: 0.9, ...}            # ltp_ident.online.OnlineSettings
+    prior: ident_prior.npz                     # optional: ltp_ident.online_prior.OnlinePrior file
     adaptive: {every_revolutions: 5, ...}      # ltp_control.rotor.adaptive.AdaptiveSettings
     design: {method: h2, outputs: [FZ, MX, MY], ...}   # ltp_control.rotor.design.DesignSpec
 """
@@ -49,6 +50,7 @@ from ltp_control.rotor.controller_file import RotorController
 from ltp_control.rotor.design import DesignSpec
 
 from .online import OnlineEstimator, OnlineModel, OnlineSettings
+from .online_prior import OnlinePrior, load_online_prior
 from .rotor import hub_model
 
 
@@ -59,6 +61,7 @@ class OnlineConfig:
     design: DesignSpec = setting(doc="the re-design's spec (the fixed design's)")
     online: OnlineSettings = setting(default_factory=OnlineSettings, doc="recursive identification")
     adaptive: AdaptiveSettings = setting(default_factory=AdaptiveSettings, doc="re-design schedule and checks")
+    prior: str = setting("", doc="online prior file (ltp_ident.online_prior; weight: online.prior_revolutions)")
 
 
 def read_online_config(path: str | Path) -> OnlineConfig:
@@ -107,6 +110,9 @@ class OnlineSession:
     initial : RotorController, optional
         The controller the loop starts with (the fixed design): its weights are kept and it is the
         running controller the first re-design must improve on.
+    prior : OnlinePrior, optional
+        Information of recorded open-loop runs about the load law (:mod:`ltp_ident.online_prior`),
+        weighted by ``online.prior_revolutions``; default: the file ``config.prior`` names, if any.
     initial_file : str
         Its file: after ``adaptive.fallback_after`` re-designs in a row refused on an unsettled
         model, the session asks for a swap back to it (the node takes its configured controller
@@ -120,11 +126,14 @@ class OnlineSession:
     events: list[SessionEvent] = field(default_factory=list)
 
     initial_file: str = ""
+    prior: OnlinePrior | None = None
 
     def __post_init__(self) -> None:
         self.output_dir = Path(self.output_dir)
         self._unsettled = 0
-        self.estimator = OnlineEstimator(self.layout, self.config.online)
+        if self.prior is None and self.config.prior:
+            self.prior = load_online_prior(self.config.prior)
+        self.estimator = OnlineEstimator(self.layout, self.config.online, prior=self.prior)
         scale = None if self.initial is None else design_scale(self.initial)
         self.designer = AdaptiveDesigner(self.config.design, self.layout, self.config.adaptive, reference_scale=scale)
         self.running = self.initial
@@ -189,7 +198,9 @@ class OnlineSession:
 
     def _judge_probation(self) -> None:
         p, st = self._probation, self.config.adaptive
-        if p is None or len(self.vibration) - 1 <= p.since + 1:  # the swap's own revolution is mixed
+        # p.since + 1 is the revolution of the swap (mixed when the swap is not at a revolution's
+        # start); the next ``probation_settle`` ones carry the switch's transient
+        if p is None or len(self.vibration) - 1 <= p.since + 1 + st.probation_settle:
             return
         p.after.append(self.vibration[-1])
         if len(p.after) < st.probation_revolutions:
@@ -225,6 +236,10 @@ class OnlineSession:
         designer); an accepted controller is written to ``output_dir``."""
         plant, base = self.design_plant(model)
         meta = {"online_model": {"revolution": model.revolution, "prediction_error": model.prediction_error}}
+        also = []
+        recorded = self.estimator.prior_model() if self.config.adaptive.prior_check else None
+        if recorded is not None:
+            also.append(("recorded plant", *self.design_plant(recorded)))
         out = self.designer.redesign(
             plant,
             base,
@@ -232,6 +247,7 @@ class OnlineSession:
             model_error=model.prediction_error if np.isfinite(model.prediction_error) else 0.0,
             revolution=model.revolution,
             meta=meta,
+            also=also,
         )
         ev = SessionEvent(model.revolution, out.accepted, out.reason, seconds=out.seconds)
         unsettled = not out.accepted and out.check is None and "not settled" in out.reason

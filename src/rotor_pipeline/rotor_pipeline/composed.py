@@ -17,8 +17,9 @@ from pathlib import Path
 import numpy as np
 from ltp_control.rotor.adaptive import Redesign
 from ltp_control.rotor.controller_file import load_controller
-from ltp_control.rotor.hot_swap import SwapGate
+from ltp_control.rotor.hot_swap import MATCH_REVOLUTIONS, SwapGate
 from ltp_control.rotor.runtime import ControllerRuntime, SafetyLimits
+from ltp_ident.online_prior import load_online_prior
 from ltp_ident.online_session import OnlineSession, SessionEvent, read_online_config
 from rotor_core.channels import step_vector
 from rotor_io.bag import LoadSeries
@@ -45,9 +46,11 @@ def composed_run(
     dither_deg: float = 0.0,
     dither_seed: int = 0,
     online_config: str | Path | None = None,
+    online_prior: str | Path | None = None,
     output_dir: str | Path = "online",
     swap_latency: int = 1,
     swap_min_margin: float = 0.02,
+    swap_match_revolutions: int = MATCH_REVOLUTIONS,
     swaps: bool = True,
 ) -> ComposedRun:
     """Run the loop from the simulator's current state.
@@ -65,12 +68,16 @@ def composed_run(
         controller_node's ``dither_deg`` [deg] and ``dither_seed``.
     online_config : path, optional
         ident_node's online YAML; without it the controller runs alone (fixed, or an adaptive HHC).
+    online_prior : path, optional
+        ident_node's ``online_prior`` (default: the YAML's ``prior``).
     output_dir : path
         Where re-designed controller files go.
     swap_latency : int
         Whole revolutions from the end of the revolution a swap is due at to its first step (>= 1).
     swap_min_margin : float
         controller_node's ``swap_min_margin``.
+    swap_match_revolutions : int
+        controller_node's ``swap_match_revolutions``.
     swaps : bool
         False: re-designs are made and recorded but never swapped in (to study the designs
         themselves with the initial controller kept in the loop).
@@ -83,11 +90,17 @@ def composed_run(
     rt = ControllerRuntime(ctrl, limits)
     rt.set_dither(np.deg2rad(dither_deg), dither_seed)
     rt.activate()
-    gate = SwapGate(layout, min_margin=swap_min_margin, flap_limit_deg=float(np.degrees(limits.max_deflection)))
+    gate = SwapGate(
+        layout,
+        min_margin=swap_min_margin,
+        flap_limit_deg=float(np.degrees(limits.max_deflection)),
+        match_revolutions=swap_match_revolutions,
+    )
     session = None
     if online_config is not None:
         config = read_online_config(online_config)
-        session = OnlineSession(layout, config, Path(output_dir), ctrl, initial_file=str(controller_file))
+        prior = load_online_prior(online_prior) if online_prior else None
+        session = OnlineSession(layout, config, Path(output_dir), ctrl, initial_file=str(controller_file), prior=prior)
     index = layout.channel_index(ctrl.measurements)
     cmd = np.zeros(layout.num_blades)
     outs = []

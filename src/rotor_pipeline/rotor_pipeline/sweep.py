@@ -38,7 +38,7 @@ from rotor_core.config import setting
 from rotor_core.jsonio import json_default
 from rotor_core.layout import RotorLayout
 from rotor_core.resources import package_file
-from rotor_io.bag import LoadSeries
+from rotor_io.bag import LoadSeries, read_bag
 from rotor_sim.config import FlapFault, SchedulePoint, load_config as load_rotor_config
 from rotor_sim.experiment import series_from_run
 from rotor_sim.scenario import table_rows, trim_table
@@ -72,8 +72,13 @@ class SweepPlan:
     )
     fixed: str = setting("hub_Nbrev_h2", doc="the design flown fixed, scheduled and as the adaptive H2's start")
     hhc: str = setting("hub_Nbrev_hhc", doc="the HHC design the adaptive HHC starts from")
-    dither_deg: float = setting(0.05, ge=0, unit="deg", doc="white dither RMS of the adaptive H2's flaps")
+    dither_deg: float = setting(0.02, ge=0, unit="deg", doc="white dither RMS of the adaptive H2's flaps")
     online_config: str = setting("", doc="ident_node online YAML (empty: ltp_ident's config/online_hub_h2.yaml)")
+    online_prior: bool = setting(
+        True,
+        doc="adaptive H2: the online estimator's prior from the campaign's identification ensemble "
+        "(bags/ident, at the fixed design's advance ratio), weighted by the YAML's online.prior_revolutions",
+    )
     swap_latency: int = setting(
         1,
         ge=0,
@@ -229,10 +234,12 @@ def run_sweep(
     hhc = load_controller(controllers[plan.hhc]).with_meta(**{META_KEY: dataclasses.asdict(plan.adaptive_hhc)})
     runs["adaptive_hhc"] = (hhc.save(folder / "adaptive_hhc.npz"), {}, [])
     online_config = plan.online_config or str(package_file("ltp_ident", "config/online_hub_h2.yaml"))
+    prior = build_online_prior(plan, online_config, Path(out) / "bags" / "ident", folder / "online_prior.npz", layout)
     results: dict[str, Any] = {
         "advance_ratio": mu,
         "reference": {c: reference[c].tolist() for c in HUB},
         "swap_latency": plan.swap_latency,
+        "online_prior": prior,
         "runs": {},
     }
     amplitudes = {}
@@ -247,6 +254,7 @@ def run_sweep(
                     {
                         "mode": "online",
                         "online_config": online_config,
+                        "online_prior": prior["file"] if prior else "",
                         "initial_controller": str(path),
                         "output_dir": str(folder / "online"),
                         "idle_timeout": 3.0,
@@ -378,6 +386,33 @@ def report_lines(results: dict[str, Any], figures: Path, harmonic: int) -> list[
     name = figure(results, Path(figures) / "sweep.png", harmonic).name
     lines += ["", f"![{name}](figures/{name})", ""]
     return lines
+
+
+def build_online_prior(
+    plan: SweepPlan, online_config: str, ensemble: Path, path: Path, layout: RotorLayout
+) -> dict[str, Any] | None:
+    """Build the adaptive H2's online prior from a campaign's identification ensemble and write it
+    to ``path``; its record for the results (None when the plan or the YAML does not use one)."""
+    from ltp_ident.ensemble import bag_runs
+    from ltp_ident.online_prior import online_prior
+    from ltp_ident.online_session import read_online_config
+
+    config = read_online_config(online_config)
+    if not plan.online_prior or config.online.prior_revolutions <= 0 or config.prior:
+        return None
+    if not (ensemble / "manifest.yaml").is_file():
+        raise FileNotFoundError(
+            f"sweep: online_prior needs the campaign's identification ensemble {ensemble} "
+            "(run the campaign's experiments, or set sweep.online_prior: false)"
+        )
+    runs = bag_runs([ensemble])
+    prior = online_prior(layout, config.online, (read_bag(r)[0] for r in runs))
+    return {
+        "file": str(prior.save(path)),
+        "runs": len(runs),
+        "revolutions": prior.revolutions,
+        "weight_revolutions": config.online.prior_revolutions,
+    }
 
 
 def campaign_controllers(out: Path) -> dict[str, Path]:

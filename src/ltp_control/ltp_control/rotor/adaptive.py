@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 from rotor_core.channels import parse_channel
@@ -65,6 +65,14 @@ class AdaptiveSettings:
     )
     probation_revolutions: int = setting(
         3, ge=1, unit="rev", doc="whole revolutions a swapped-in re-design is measured on before it is kept"
+    )
+    prior_check: bool = setting(
+        True,
+        doc="also check a re-design on the recorded plant (the online prior's load law; stability margin "
+        "and flap limit), when the session has one",
+    )
+    probation_settle: int = setting(
+        2, ge=0, unit="rev", doc="whole revolutions after a swap left out of its probation (the switch's transient)"
     )
     max_measured_rise: float = setting(
         0.5,
@@ -286,6 +294,7 @@ class AdaptiveDesigner:
         model_error: float = 0.0,
         revolution: int = 0,
         meta: dict | None = None,
+        also: Sequence[tuple[str, PeriodicStateSpace, np.ndarray]] = (),
     ) -> Redesign:
         """Design on ``plant``, check, and keep the result if it passes.
 
@@ -307,6 +316,9 @@ class AdaptiveDesigner:
             settled after a change is not designed on).
         meta : dict, optional
             Added to the controller's provenance (e.g. the model's).
+        also : sequence of (name, plant, baseline)
+            Other models the new controller must also pass the check on (stability margin, flap
+            limit; the cost is compared on ``plant`` alone): e.g. the recorded plant.
 
         Returns
         -------
@@ -345,6 +357,12 @@ class AdaptiveDesigner:
                             f"predicted cost {chk.cost:.4g} is not {st.min_improvement:.0%} below "
                             f"the running controller's {old.cost:.4g}"
                         )
+                if chk.passed and worse is None:
+                    for name, other, other_base in also:
+                        alt = self._check(other, res.controller, np.asarray(other_base, dtype=float))
+                        if not alt.passed:
+                            worse = f"on the {name}: {alt.reason}"
+                            break
                 if chk.passed and worse is not None:
                     outcome = Redesign(False, worse, None, chk, seconds, revolution)
                 elif chk.passed:

@@ -4,14 +4,16 @@ A new controller started from a zero state outputs nearly nothing at first: the 
 towards zero (as fast as the rate limit lets them) and the vibration the old controller had
 cancelled returns until the new one has built up its own state, a bump of a few revolutions at
 every switch. Instead the new controller starts from the state whose free response, its output
-over the next revolution with no further input, matches the old controller's from its present
-state in least squares,
+over the next ``match_revolutions`` revolutions with no further input, matches the old
+controller's from its present state in least squares,
 
     x_new = argmin || O_new(k) x - O_old(k) x_old ||,   O(k) = [C_k; C_{k+1} A_k; ...],
 
 so both predict the same command trajectory from the present on and the loads see no step. Two
 controllers designed on nearly the same model (adaptive re-designs, neighbouring schedule points)
-have nearly the same free responses, so the residual is small; it is reported.
+have nearly the same free responses, so the residual is small; it is reported. It is not zero for
+re-designs on the rotor (40-55 %), and what is left shows as a transient of a few revolutions: a
+longer match weights the slow modes that carry it (:data:`MATCH_REVOLUTIONS`).
 """
 
 from __future__ import annotations
@@ -27,6 +29,13 @@ from ltp_control.model import PeriodicStateSpace
 from .adaptive import check_record_problem
 from .controller_file import ControllerFileError, RotorController, load_controller
 from .runtime import ControllerRuntime, StateSpaceLaw
+
+
+MATCH_REVOLUTIONS = 4
+"""Revolutions of free response a swap matches by default. Measured on the sweep's rotor (a
+re-design at mu 0.17 swapped in, hub FZ 4/rev reduction of the two revolutions after the swap,
+88 % without a swap): 66 / 40 % matching one revolution, 58 / 78 % four, 58 / 82 % eight, 13 / 90 %
+from a zero state (docs/online.md)."""
 
 
 def free_response_matrix(K: PeriodicStateSpace, k: int, steps: int) -> np.ndarray:
@@ -71,7 +80,12 @@ def matched_state(
     return x_new, mismatch
 
 
-def swap(runtime: ControllerRuntime, controller: RotorController, next_azimuth: int) -> float | None:
+def swap(
+    runtime: ControllerRuntime,
+    controller: RotorController,
+    next_azimuth: int,
+    match_revolutions: int = MATCH_REVOLUTIONS,
+) -> float | None:
     """Install ``controller`` into a running runtime without a bump.
 
     The command, limits, mode and counters carry over (:meth:`ControllerRuntime.set_controller`);
@@ -87,7 +101,7 @@ def swap(runtime: ControllerRuntime, controller: RotorController, next_azimuth: 
     runtime.set_controller(controller)
     new = runtime.law
     if isinstance(old, StateSpaceLaw) and isinstance(new, StateSpaceLaw):
-        x, mismatch = matched_state(old.K, old.state, new.K, next_azimuth, runtime.N)
+        x, mismatch = matched_state(old.K, old.state, new.K, next_azimuth, match_revolutions * runtime.N)
         new.set_state(x)
         return mismatch
     if not isinstance(old, StateSpaceLaw) and not isinstance(new, StateSpaceLaw) and old.ub.size == new.ub.size:
@@ -126,10 +140,22 @@ class SwapGate:
         Required closed-loop margin of the check record.
     flap_limit_deg : float
         Largest predicted flap amplitude of the check record [deg] (the node's saturation).
+    match_revolutions : int
+        Revolutions of free response the new state matches (:func:`swap`).
     """
 
-    def __init__(self, layout: RotorLayout, *, min_margin: float, flap_limit_deg: float) -> None:
+    def __init__(
+        self,
+        layout: RotorLayout,
+        *,
+        min_margin: float,
+        flap_limit_deg: float,
+        match_revolutions: int = MATCH_REVOLUTIONS,
+    ) -> None:
+        if match_revolutions < 1:
+            raise ValueError(f"match_revolutions: expected >= 1, got {match_revolutions}")
         self.layout, self.min_margin, self.flap_limit_deg = layout, float(min_margin), float(flap_limit_deg)
+        self.match_revolutions = int(match_revolutions)
         self.counters = SwapCounters()
 
     def request(
@@ -152,7 +178,7 @@ class SwapGate:
             )
             if problem is not None:
                 raise ControllerFileError(problem)
-            mismatch = swap(runtime, ctrl, next_azimuth)
+            mismatch = swap(runtime, ctrl, next_azimuth, self.match_revolutions)
         except ValueError as exc:  # ControllerFileError, an unstable or mismatched law
             c.refused += 1
             c.last_reason = f"swap refused ({path}): {exc}"

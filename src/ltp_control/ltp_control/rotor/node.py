@@ -62,7 +62,7 @@ except ImportError:  # pragma: no cover - depends on the installed rclpy
     EventsExecutor = None
 
 from .controller_file import ControllerFileError, RotorController, load_controller
-from .hot_swap import SwapGate
+from .hot_swap import MATCH_REVOLUTIONS, SwapGate
 from .runtime import ControllerRuntime, Mode, SafetyLimits
 from .schedule import ControllerSchedule, load_schedule
 
@@ -94,6 +94,13 @@ PARAMETERS = (
         "closed-loop margin a hot-swapped controller's check record must show",
         minimum=0.0,
         maximum=0.99,
+    ),
+    NodeParameter(
+        "swap_match_revolutions",
+        MATCH_REVOLUTIONS,
+        "revolutions of free response a hot-swapped controller's starting state matches (bumpless switch)",
+        "rev",
+        minimum=1,
     ),
     NodeParameter(
         "executor",
@@ -220,6 +227,7 @@ class ControllerNode(LifecycleNode):
                 layout,
                 min_margin=float(self.params["swap_min_margin"]),
                 flap_limit_deg=float(self.params["max_deflection_deg"]),
+                match_revolutions=int(self.params["swap_match_revolutions"]),
             )
         except ValueError as exc:  # ControllerFileError, ConfigError, layout mismatch, unstable law
             self.get_logger().error(f"configure refused: {exc}")
