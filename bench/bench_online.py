@@ -22,6 +22,7 @@ Usage: ``python bench/bench_online.py [--quick] [--write]``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 import time
@@ -34,6 +35,8 @@ for pkg in ("rotor_core", "rotor_io", "rotor_sim", "ltp_control", "ltp_ident"):
 import numpy as np  # noqa: E402
 from _results import write_section  # noqa: E402
 from ltp_ident.online import OnlineEstimator, OnlineSettings  # noqa: E402
+from ltp_ident.online_prior import online_prior  # noqa: E402
+from rotor_io.bag import LoadSeries  # noqa: E402
 from rotor_core.layout import RotorLayout  # noqa: E402
 from rotor_sim.simulation import RotorSimulation  # noqa: E402
 
@@ -72,8 +75,8 @@ def simulate(revs: int) -> tuple[list, int]:
     return steps, N
 
 
-def time_estimator(steps, N, settings, warm: int) -> np.ndarray:
-    est = OnlineEstimator(LAYOUT, settings)
+def time_estimator(steps, N, settings, warm: int, prior=None) -> np.ndarray:
+    est = OnlineEstimator(LAYOUT, settings, prior=prior)
     times = []
     for r in range(len(steps) // N):
         t0 = time.perf_counter()
@@ -82,6 +85,12 @@ def time_estimator(steps, N, settings, warm: int) -> np.ndarray:
         if r >= warm:
             times.append(time.perf_counter() - t0)
     return np.array(times) * 1e3
+
+
+def prior_of(steps, N, settings):
+    """The online prior of the simulated steps (as a recorded run; ltp_ident.online_prior)."""
+    t, k, y, u = (np.array(v) for v in zip(*steps))
+    return online_prior(LAYOUT, settings, [LoadSeries(N, t, k, t, y, u)])
 
 
 def captured_rows(steps, N, settings) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -153,6 +162,17 @@ def _latency(sweep: dict) -> str:
     return f"{latency} revolution(s) after they were due, the lockstep loop held meanwhile (repeatable runs)"
 
 
+def _prior(sweep: dict) -> str:
+    """The adaptive H2's online prior in the run (sweep.online_prior; older runs: none)."""
+    p = sweep.get("online_prior")
+    if not p:
+        return "its online estimate without a prior"
+    return (
+        f"its online estimate with the prior of the identification ensemble ({p['runs']} runs, "
+        f"{p['revolutions']} revolutions) weighted as {p['weight_revolutions']:g} of them"
+    )
+
+
 def sweep_text(results_json: str) -> str:
     """The sweep's goals table from a campaign's results.json (measured over ROS 2 by the campaign)."""
     import json
@@ -176,7 +196,7 @@ def sweep_text(results_json: str) -> str:
         f"{len(sweep['advance_ratio'])} revolutions with a flap-effectiveness fault, each controller over ROS 2 "
         f"(sim_node lockstep, controller_node, ident_node online for the adaptive H2); hub 4/rev reductions in % of "
         f"the uncontrolled rotor through the same scenario, {g['window']}-revolution windows after the first. "
-        f"Adaptive H2 swaps {_latency(sweep)}.\n\n"
+        f"Adaptive H2 swaps {_latency(sweep)}; {_prior(sweep)}.\n\n"
         "| controller | min FZ window | mean FZ | min MX window | min MY window | revs to recover from the fault "
         "| flap peak [deg] |\n| --- | ---: | ---: | ---: | ---: | ---: | ---: |\n"
         + "\n".join(rows)
@@ -200,6 +220,9 @@ def main(argv=None) -> int:
     for comps in (("Fz", "My"), ("Fz", "Mx", "My")):
         st = OnlineSettings(components=comps)
         est = time_estimator(steps, N, st, warm)
+        with_prior = time_estimator(
+            steps, N, dataclasses.replace(st, prior_revolutions=3.0), warm, prior=prior_of(steps, N, st)
+        )
         rows = captured_rows(steps, N, st)
         nx = rows[0][0].shape[1]
         w = max(0, warm - (revs - len(rows)))
@@ -210,6 +233,7 @@ def main(argv=None) -> int:
         best = min(np.median(rls), np.median(lsq))
         for name, t in (
             ("online estimator, full update", est),
+            ("online estimator with a prior, full update", with_prior),
             ("online estimator, accumulate + solve", core),
             ("covariance-form RLS, per row", rls),
             (f"sliding-window lstsq ({int(round(1 / (1 - st.forgetting)))} revs)", lsq),

@@ -74,6 +74,23 @@ def trimmed_state_and_weak_controller(tmp_path):
     return state, initial.save(tmp_path / "initial.npz")
 
 
+def recorded_prior(state, tmp_path, config):
+    """The online prior of three 6-revolution open-loop runs with 1 deg random flaps from ``state``."""
+    from ltp_ident.online_prior import online_prior
+    from ltp_ident.online_session import read_online_config
+    from rotor_sim.experiment import series_from_run
+    from rotor_sim.simulation import RotorSimulation
+    from rotor_sim.state_file import load_state_file
+
+    runs = []
+    for seed in range(3):
+        sim = RotorSimulation()
+        sim.restore_state(load_state_file(state))
+        flaps = np.deg2rad(1.0) * np.random.default_rng(seed).standard_normal((6 * N, NB))
+        runs.append(series_from_run(sim, sim.run(flaps)))
+    return online_prior(sim.layout, read_online_config(config).online, runs).save(tmp_path / "prior.npz")
+
+
 def test_hot_swap_is_checked_counted_and_bumpless(tmp_path):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -198,6 +215,7 @@ def test_lockstep_ack_makes_adaptive_runs_repeatable(tmp_path):
 
     state, initial = trimmed_state_and_weak_controller(tmp_path)
     config = str(package_file("ltp_ident", "config/online_hub_h2.yaml"))
+    prior = recorded_prior(state, tmp_path, config)  # ident_node online_prior, as the sweep passes it
     revolutions, dither = 18, 0.1
     runs = []
     for i in range(2):
@@ -215,6 +233,7 @@ def test_lockstep_ack_makes_adaptive_runs_repeatable(tmp_path):
                     {
                         "mode": "online",
                         "online_config": config,
+                        "online_prior": str(prior),
                         "initial_controller": str(initial),
                         "output_dir": str(online),
                         "idle_timeout": 3.0,
@@ -232,7 +251,14 @@ def test_lockstep_ack_makes_adaptive_runs_repeatable(tmp_path):
     sim.restore_state(load_state_file(state))
     limits = SafetyLimits(np.deg2rad(5.0), np.deg2rad(5.0), rearm_steps=24)  # controller_node's defaults
     run = composed_run(
-        sim, initial, revolutions, limits=limits, dither_deg=dither, online_config=config, output_dir=tmp_path / "c"
+        sim,
+        initial,
+        revolutions,
+        limits=limits,
+        dither_deg=dither,
+        online_config=config,
+        online_prior=prior,
+        output_dir=tmp_path / "c",
     )
     composed, session = run.series.flap_angle, run.session
     swapped = [e["revolution"] for e in runs[0][1]["redesigns"] if e["swapped"]]

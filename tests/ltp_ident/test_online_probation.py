@@ -93,11 +93,27 @@ def test_the_switch_transient_is_not_judged(session):
     assert session.running_file == "adaptive_rev0005.npz"
 
 
+@pytest.mark.parametrize("factor, kept", [(1.0, True), (1.2, False)])
+def test_a_rise_the_operating_point_was_causing_is_not_held_against_the_swap(session, factor, kept):
+    """The vibration rising 5 % per revolution before the swap (a ramp) and on after it: kept,
+    although the judged revolutions are 35-45 % above the level before the swap; 20 % above the
+    continued rise is not."""
+    pattern = _pattern()
+    for r in range(12):
+        _feed(session, pattern, (1.0 + 0.05 * r) * (factor if r >= 6 else 1.0), 1, offset=r)
+        if r == 5:
+            _swap_in(session, 6)
+    assert session._probation is None
+    assert (session.revert is None) == kept
+    if not kept:
+        assert "expected without the swap" in session.revert[0].reason and "rising" in session.revert[0].reason
+
+
 def test_a_swap_within_the_allowed_rise_is_kept(session):
     pattern = _pattern()
     _feed(session, pattern, 1.0, 5)
     _swap_in(session, 5)
-    _feed(session, pattern, 1.3, 6, offset=5)
+    _feed(session, pattern, 1.1, 6, offset=5)
     assert session.revert is None and session._probation is None
     assert session.running_file == "adaptive_rev0005.npz"
 

@@ -11,10 +11,14 @@ excitation, flap effectiveness, refusals; per re-design: the verdict) for the re
 
 A swapped-in re-design is on probation: the measured vibration (the amplitudes of the design's
 rejected harmonics in each of its channels over a revolution, weighted as the design weights them:
-output weight / disturbance scale; root sum of squares) over its first
-``adaptive.probation_revolutions`` whole revolutions is compared with the same measure over as many
-revolutions before the swap. If it rose by more than ``adaptive.max_measured_rise``, the model
-predicted an improvement the rotor did not show: the session asks for the initial controller back
+output weight / disturbance scale; root sum of squares) over ``adaptive.probation_revolutions``
+whole revolutions, after the swap's own revolution and ``adaptive.probation_settle`` more (the
+switch's transient), is compared with what the previous controller was expected to give: its
+median over as many revolutions before the swap, plus the rise of the measure over the 2 K
+revolutions before the swap (a linear fit, if rising) carried forward (the operating point moving
+in a ramp raises the vibration whatever the controller). If it exceeds that by more than
+``adaptive.max_measured_rise``, the model predicted an improvement the rotor did not show: the
+session asks for the initial controller back
 (:attr:`OnlineSession.revert`; the one checked before the run: an earlier re-design was checked on
 a model of an operating point the rotor may have left) and pauses re-designs for two re-design
 periods, so that the data the refused controller produced reach the model first. Without an
@@ -92,6 +96,8 @@ class _Probation:
 
     since: int
     before: float
+    trend: float
+    """Slope of the vibration over the revolutions before the swap [per revolution] (>= 0)."""
     previous: RotorController | None
     previous_file: str
     after: list[float] = field(default_factory=list)
@@ -207,10 +213,17 @@ class OnlineSession:
             return
         self._probation = None
         after = float(np.median(p.after))
-        if after > (1.0 + st.max_measured_rise) * p.before:
+        # what the previous controller would have measured: its level, plus the rise the
+        # operating point was causing before the swap (a ramp), carried to the judged revolutions
+        K = st.probation_revolutions
+        ahead = (len(self.vibration) - 1 - (len(p.after) - 1) / 2.0) - (p.since - (K - 1) / 2.0)  # centre to centre
+        expected = p.before + p.trend * ahead
+        if after > (1.0 + st.max_measured_rise) * expected:
             reason = (
-                f"measured vibration {after:.3g} over {len(p.after)} revolutions is {after / p.before - 1:.0%} above "
-                f"the {p.before:.3g} before the swap: back to the "
+                f"measured vibration {after:.3g} over {len(p.after)} revolutions is {after / expected - 1:.0%} above "
+                f"the {expected:.3g} expected without the swap (the {p.before:.3g} before it"
+                + (f" rising {p.trend:.3g} per revolution" if p.trend > 0 else "")
+                + "): back to the "
                 f"{'initial' if p.previous_file == self.initial_file else 'previous'} controller"
             )
             revolution = self.estimator.health.revolutions
@@ -279,7 +292,9 @@ class OnlineSession:
         K = self.config.adaptive.probation_revolutions
         if event.kind == "redesign" and back[1] and len(self.vibration) >= K:
             before = float(np.median(self.vibration[-K:]))
-            self._probation = _Probation(len(self.vibration) - 1, before, *back)
+            recent = np.asarray(self.vibration[-2 * K :])
+            slope = float(np.polyfit(np.arange(recent.size), recent, 1)[0]) if recent.size >= 3 else 0.0
+            self._probation = _Probation(len(self.vibration) - 1, before, max(slope, 0.0), *back)
 
     def history(self) -> dict[str, Any]:
         """Per-revolution estimator history, re-design events and counters (JSON-friendly)."""

@@ -60,6 +60,10 @@ def _default_schedule() -> tuple[SchedulePoint, ...]:
     )
 
 
+HOLD_TIMEOUT = 120.0
+"""Seconds the simulator waits at most for the online session's acknowledgement (a held swap)."""
+
+
 @dataclass(frozen=True, kw_only=True)
 class SweepPlan:
     """The sweep stage of the campaign YAML (``sweep:``); revolutions, advance ratios, degrees."""
@@ -224,9 +228,16 @@ def run_sweep(
     ref_series = series_from_run(sim, sim.run(np.zeros((plan.revolutions * N, layout.num_blades))))
     reference = per_revolution(ref_series, layout, plan.revolutions)
     mu = [sim.advance_ratio_at(r + 0.5) for r in range(plan.revolutions)]
+    held = plan.swap_latency > 0
+    adaptive = {"dither_deg": plan.dither_deg}
+    if held:
+        # The simulator waits while a re-design runs (up to HOLD_TIMEOUT): the controller's
+        # watchdog must not take that for lost loads (a 7 s design faulted a 5 s watchdog and
+        # faded the flaps: one revolution at -12 %).
+        adaptive["watchdog_timeout"] = HOLD_TIMEOUT + 5.0
     runs = {
         "fixed": (controllers[plan.fixed], {}, []),
-        "adaptive_h2": (controllers[plan.fixed], {"dither_deg": plan.dither_deg}, ["ident"]),
+        "adaptive_h2": (controllers[plan.fixed], adaptive, ["ident"]),
     }
     scheduled = controllers.get(f"{plan.fixed}_scheduled")
     if scheduled is not None and Path(scheduled).is_file():
@@ -271,7 +282,7 @@ def run_sweep(
             controller_params={**dict(closed_loop_params or {}), **extra},
             bag=folder / f"bag_{name}",
             companions=comp,
-            sim_params={"await_ack": bool(companions) and plan.swap_latency > 0},
+            sim_params={"await_ack": bool(companions) and held, "ack_timeout": HOLD_TIMEOUT},
             timeout=1800.0,
         )
         amplitudes[name] = per_revolution(res.series, layout, plan.revolutions)
@@ -334,6 +345,12 @@ def report_lines(results: dict[str, Any], figures: Path, harmonic: int) -> list[
             "loop waits for the re-design: repeatable runs)."
             if results.get("swap_latency")
             else "The adaptive H2's swaps land when its re-design finishes (wall clock: not repeatable)."
+        )
+        + (
+            f" Its online estimate has the identification ensemble as its prior ({prior['runs']} runs, "
+            f"{prior['revolutions']} revolutions, weighted as {prior['weight_revolutions']:g} of them)."
+            if (prior := results.get("online_prior"))
+            else ""
         ),
         "",
     ]

@@ -75,12 +75,12 @@ class AdaptiveSettings:
         2, ge=0, unit="rev", doc="whole revolutions after a swap left out of its probation (the switch's transient)"
     )
     max_measured_rise: float = setting(
-        0.5,
+        0.15,
         gt=0,
-        doc="a re-design whose measured vibration over its probation exceeds the previous controller's "
-        "before the swap by this fraction is replaced by the initial controller, and re-designs pause "
-        "for 2 K revolutions "
-        "(above what the operating point moves the vibration across a probation: ~25 % in the sweep's ramp)",
+        doc="a re-design whose measured vibration over its probation exceeds what the previous controller "
+        "was expected to give (its level before the swap and the rise of the revolutions before it, "
+        "carried forward) by this fraction is replaced by the initial controller, and re-designs pause "
+        "for 2 K revolutions (the revolution-to-revolution spread at a steady point: 2-4 %)",
     )
 
 
