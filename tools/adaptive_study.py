@@ -45,6 +45,12 @@ def main(argv: list[str] | None = None) -> int:
         "--dither-deg", type=float, default=None, help="flap dither RMS [deg] (default: the sweep's; --fixed: 0)"
     )
     ap.add_argument("--dither-seed", type=int, default=0, help="seed of the dither (controller_node dither_seed)")
+    ap.add_argument(
+        "--noise",
+        type=float,
+        default=0.0,
+        help="measurement noise of the loads relative to each channel's RMS (options.noise_level; trims anew)",
+    )
     ap.add_argument("--latency", type=int, default=1, help="swap latency [rev] (>= 1)")
     ap.add_argument(
         "--prior",
@@ -75,6 +81,11 @@ def study(ns: argparse.Namespace) -> int:
     mus = sorted({p.advance_ratio for p in plan.schedule})
     overrides = sweep_overrides(plan, dict(cfg.rotor_overrides), table_rows(trim_table(steady, mus)))
     state = load_state_file(ns.campaign / "sweep" / "state.npz")
+    if ns.noise:  # the state file belongs to the noise-free configuration: trim this one anew
+        overrides["options.noise_level"] = ns.noise
+        trimmed = RotorSimulation(load_rotor_config(None, overrides))
+        trimmed.trim()
+        state = trimmed.save_state()
     limits = SafetyLimits(np.deg2rad(cl.max_deflection_deg), np.deg2rad(cl.max_rate_deg_per_step), rearm_steps=24)
     controller = ns.controller or str(ns.campaign / "controllers" / f"{plan.fixed}.npz")
     online = None if ns.fixed else (ns.config or str(package_file("ltp_ident", "config/online_hub_h2.yaml")))

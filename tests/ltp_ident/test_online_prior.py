@@ -64,8 +64,7 @@ def test_prior_is_the_full_solve_with_the_bias_marginalized(prior):
             est.update(int(s.step[t]), int(s.azimuth_index[t]), s.blade_loads[t], s.flap_angle[t])
     R, S = est.normal_equations()
     full = np.linalg.solve(R, S)  # brute force, no ridge: the bias and the dynamics together
-    dynamic = np.linalg.solve(prior.information, prior.moment)
-    np.testing.assert_allclose(dynamic, full[N:], rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(prior.coefficients, full[N:], rtol=1e-7, atol=1e-9)
     assert prior.revolutions == est.health.revolutions
 
 

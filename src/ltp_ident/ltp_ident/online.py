@@ -29,6 +29,11 @@ revolution (memory 1 / (1 - f) revolutions); the estimate solves (R + rho I) The
 Cholesky. The ridge rho keeps the covariance (R + rho I)^-1 bounded by 1 / rho when excitation
 fades; the accepted model is what carries over a loss of excitation (it is kept, not re-estimated).
 
+Prior. Dither-level excitation informs the load law far less than an open-loop identification
+ensemble; with an :class:`ltp_ident.online_prior.OnlinePrior` of such an ensemble and a weight
+``prior_revolutions`` > 0, its information (the bias marginalized out) is added to the normal
+equations at every solve, and the loads take its offset and scale.
+
 Baseline. Loads minus the flap response the last good model predicts along the measured flap
 history (its deviation law, its own past responses as lags), averaged per blade azimuth with
 ``baseline_forgetting``: exact for an exact model whatever the flaps do, and it averages the
@@ -59,8 +64,6 @@ from rotor_core.layout import RotorLayout
 
 from ltp_control.model import PeriodicStateSpace
 
-if TYPE_CHECKING:
-    from .online_prior import OnlinePrior
 from .blade_arx import (
     FLAP_UNIT,
     ArxStructure,
@@ -70,6 +73,9 @@ from .blade_arx import (
     realize,
     regressors,
 )
+
+if TYPE_CHECKING:
+    from .online_prior import OnlinePrior
 
 HUB_INDEX = [HUB_COMPONENTS.index(c) for c in ("FZ", "MX", "MY")]
 """The hub loads whose prediction error is reported."""
@@ -459,9 +465,7 @@ class OnlineEstimator:
         good, prior = self._good, self.prior
         if good is None or prior is None or self.settings.prior_revolutions <= 0:
             return None
-        mean = np.linalg.solve(prior.information, prior.moment)
-        theta = self._expand(good.theta[:, 0], mean)
-        return dataclasses.replace(good, theta=theta)
+        return dataclasses.replace(good, theta=self._expand(good.theta[:, 0], prior.coefficients))
 
     def _process(self, complete: bool) -> float:
         """Add the buffered steps of this revolution to the normal equations; return the relative

@@ -21,6 +21,7 @@ import json
 import os
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -60,6 +61,11 @@ class OnlinePrior:
     moment: np.ndarray
     revolutions: int
     signature: dict[str, Any]
+
+    @cached_property
+    def coefficients(self) -> np.ndarray:
+        """The recorded runs' estimate of the load-law coefficients, shape (n, p) (the prior's mean)."""
+        return np.linalg.solve(self.information, self.moment)
 
     def check(self, estimator: OnlineEstimator) -> None:
         """Raise ValueError unless the prior belongs to ``estimator``'s structure and layout."""
