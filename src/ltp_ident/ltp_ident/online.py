@@ -454,18 +454,19 @@ class OnlineEstimator:
         theta[:, 1:] = np.einsum("qf,ifp->qip", self._basis, coefficients.reshape(-1, nf, coefficients.shape[1]))
         return theta
 
-    def prior_model(self) -> OnlineModel | None:
-        """The accepted model with the prior's load law (its mean) in place of the estimate's; the
-        bias, baseline and flap effectiveness stay the estimate's. None without a weighted prior
-        or before the first accepted estimate.
+    def prior_model(self, model: OnlineModel | None = None) -> OnlineModel | None:
+        """``model`` (default: the last accepted estimate) with the prior's load law (its mean) in
+        place of the estimate's; its bias, baseline and flap effectiveness stay. None without a
+        weighted prior or without a model.
 
         What the rotor would be if the recorded plant were still right (with today's baseline and
         flaps): a second model a re-design is checked on (:class:`ltp_ident.online_session.OnlineSession`).
+        Reads only ``model`` and the prior: safe from a worker thread while the estimator runs.
         """
-        good, prior = self._good, self.prior
-        if good is None or prior is None or self.settings.prior_revolutions <= 0:
+        model = self._good if model is None else model
+        if model is None or self.prior is None or self.settings.prior_revolutions <= 0:
             return None
-        return dataclasses.replace(good, theta=self._expand(good.theta[:, 0], prior.coefficients))
+        return dataclasses.replace(model, theta=self._expand(model.theta[:, 0], self.prior.coefficients))
 
     def _process(self, complete: bool) -> float:
         """Add the buffered steps of this revolution to the normal equations; return the relative

@@ -250,7 +250,7 @@ class OnlineSession:
         plant, base = self.design_plant(model)
         meta = {"online_model": {"revolution": model.revolution, "prediction_error": model.prediction_error}}
         also = []
-        recorded = self.estimator.prior_model() if self.config.adaptive.prior_check else None
+        recorded = self.estimator.prior_model(model) if self.config.adaptive.prior_check else None
         if recorded is not None:
             also.append(("recorded plant", *self.design_plant(recorded)))
         out = self.designer.redesign(
