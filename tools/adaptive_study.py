@@ -17,6 +17,7 @@ Angles in degrees on the command line; everything else SI.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import tempfile
@@ -45,6 +46,7 @@ def main(argv: list[str] | None = None) -> int:
         "--dither-deg", type=float, default=None, help="flap dither RMS [deg] (default: the sweep's; --fixed: 0)"
     )
     ap.add_argument("--dither-seed", type=int, default=0, help="seed of the dither (controller_node dither_seed)")
+    ap.add_argument("--no-fault", action="store_true", help="the scenario without its flap fault")
     ap.add_argument(
         "--noise",
         type=float,
@@ -73,6 +75,8 @@ def main(argv: list[str] | None = None) -> int:
 def study(ns: argparse.Namespace) -> int:
     cfg = load_campaign_config(None)
     plan, cl = cfg.sweep, cfg.closed_loop
+    if ns.no_fault:
+        plan = dataclasses.replace(plan, fault=None)
     sweep_json = ns.campaign / "sweep" / "sweep.json"
     if not sweep_json.is_file():
         raise FileNotFoundError(f"{sweep_json}: run `rotor-demo --out {ns.campaign}` (or --only sweep) first")
@@ -81,8 +85,9 @@ def study(ns: argparse.Namespace) -> int:
     mus = sorted({p.advance_ratio for p in plan.schedule})
     overrides = sweep_overrides(plan, dict(cfg.rotor_overrides), table_rows(trim_table(steady, mus)))
     state = load_state_file(ns.campaign / "sweep" / "state.npz")
-    if ns.noise:  # the state file belongs to the noise-free configuration: trim this one anew
+    if ns.noise:
         overrides["options.noise_level"] = ns.noise
+    if ns.noise or ns.no_fault:  # the state file belongs to the sweep's configuration: trim this one anew
         trimmed = RotorSimulation(load_rotor_config(None, overrides))
         trimmed.trim()
         state = trimmed.save_state()
