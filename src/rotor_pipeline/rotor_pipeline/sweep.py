@@ -34,6 +34,9 @@ import matplotlib
 import numpy as np
 from ltp_control.rotor.adaptive_hhc import META_KEY, AdaptiveHHCSettings
 from ltp_control.rotor.controller_file import load_controller
+from ltp_ident.ensemble import bag_runs
+from ltp_ident.online_prior import online_prior
+from ltp_ident.online_session import read_online_config
 from rotor_core.config import setting
 from rotor_core.jsonio import json_default
 from rotor_core.layout import RotorLayout
@@ -409,11 +412,8 @@ def build_online_prior(
     plan: SweepPlan, online_config: str, ensemble: Path, path: Path, layout: RotorLayout
 ) -> dict[str, Any] | None:
     """Build the adaptive H2's online prior from a campaign's identification ensemble and write it
-    to ``path``; its record for the results (None when the plan or the YAML does not use one)."""
-    from ltp_ident.ensemble import bag_runs
-    from ltp_ident.online_prior import online_prior
-    from ltp_ident.online_session import read_online_config
-
+    to ``path``; its record for the results (None when the plan or the YAML does not use one, or
+    the YAML names its own prior file)."""
     config = read_online_config(online_config)
     if not plan.online_prior or config.online.prior_revolutions <= 0 or config.prior:
         return None
