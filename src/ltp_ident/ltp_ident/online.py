@@ -291,7 +291,10 @@ class OnlineEstimator:
 
     def normal_equations(self) -> tuple[np.ndarray, np.ndarray]:
         """R = X'X (full, symmetric) and S = X'Y of the regression with every buffered step added
-        and the forgetting applied; the first N rows and columns are the per-azimuth bias."""
+        and the forgetting applied; the first N rows and columns are the per-azimuth bias.
+
+        Adding the buffered steps ends the lag history, as a gap in the data does: call it at the
+        end of the recorded data (:func:`ltp_ident.online_prior.online_prior`), not mid-run."""
         self._restart()  # the buffered steps of an unfinished revolution go in (its lags are kept out)
         self._fold_forgetting()
         R = np.triu(self.R)

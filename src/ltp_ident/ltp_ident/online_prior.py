@@ -168,9 +168,12 @@ def load_online_prior(path: str | os.PathLike) -> OnlinePrior:
     try:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
+    except (OSError, ValueError):  # numpy's text would suggest unpickling: not for a data file
+        raise ValueError(f"{path}: not an online prior file (not a readable .npz archive)") from None
+    try:
         meta = json.loads(str(arrays.pop("meta")[()]))
-    except (OSError, ValueError, KeyError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path}: not an online prior file ({exc})") from None
+    except (KeyError, ValueError) as exc:
+        raise ValueError(f"{path}: not an online prior file (no readable meta: {exc})") from None
     if meta.get("format") != PRIOR_FORMAT:
         raise ValueError(f"{path}: format {meta.get('format')!r}, expected {PRIOR_FORMAT!r}")
     try:
