@@ -35,7 +35,7 @@ import numpy as np
 from ltp_control.rotor.adaptive_hhc import META_KEY, AdaptiveHHCSettings
 from ltp_control.rotor.controller_file import load_controller
 from ltp_ident.ensemble import bag_runs
-from ltp_ident.online_prior import online_prior
+from ltp_ident.online_prior import load_online_prior, online_prior
 from ltp_ident.online_session import read_online_config
 from rotor_core.config import setting
 from rotor_core.jsonio import json_default
@@ -349,12 +349,7 @@ def report_lines(results: dict[str, Any], figures: Path, harmonic: int) -> list[
             if results.get("swap_latency")
             else "The adaptive H2's swaps land when its re-design finishes (wall clock: not repeatable)."
         )
-        + (
-            f" Its online estimate has the identification ensemble as its prior ({prior['runs']} runs, "
-            f"{prior['revolutions']} revolutions, weighted as {prior['weight_revolutions']:g} of them)."
-            if (prior := results.get("online_prior"))
-            else ""
-        ),
+        + (_prior_sentence(prior) if (prior := results.get("online_prior")) else ""),
         "",
     ]
     rows = []
@@ -408,14 +403,33 @@ def report_lines(results: dict[str, Any], figures: Path, harmonic: int) -> list[
     return lines
 
 
+def _prior_sentence(prior: dict[str, Any]) -> str:
+    weight = f"{prior['revolutions']} revolutions, weighted as {prior['weight_revolutions']:g} of them"
+    if prior.get("source") == "online YAML":
+        return f" Its online estimate has the prior its online YAML names ({Path(prior['file']).name}: {weight})."
+    return f" Its online estimate has the identification ensemble as its prior ({prior['runs']} runs, {weight})."
+
+
 def build_online_prior(
     plan: SweepPlan, online_config: str, ensemble: Path, path: Path, layout: RotorLayout
 ) -> dict[str, Any] | None:
     """Build the adaptive H2's online prior from a campaign's identification ensemble and write it
-    to ``path``; its record for the results (None when the plan or the YAML does not use one, or
-    the YAML names its own prior file)."""
+    to ``path``; its record for the results. The YAML's own prior file, when it names one, is what
+    ident_node uses: it is recorded instead (``source``), nothing is built. None when no prior is
+    weighted."""
     config = read_online_config(online_config)
-    if not plan.online_prior or config.online.prior_revolutions <= 0 or config.prior:
+    w = config.online.prior_revolutions
+    if w <= 0:
+        return None
+    if config.prior:
+        named = load_online_prior(config.prior)
+        return {
+            "file": config.prior,
+            "source": "online YAML",
+            "revolutions": named.revolutions,
+            "weight_revolutions": w,
+        }
+    if not plan.online_prior:
         return None
     if not (ensemble / "manifest.yaml").is_file():
         raise FileNotFoundError(
@@ -426,6 +440,7 @@ def build_online_prior(
     prior = online_prior(layout, config.online, (read_bag(r)[0] for r in runs))
     return {
         "file": str(prior.save(path)),
+        "source": "identification ensemble",
         "runs": len(runs),
         "revolutions": prior.revolutions,
         "weight_revolutions": config.online.prior_revolutions,
