@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import signal
 import subprocess
 import sys
 import tempfile
@@ -232,6 +231,8 @@ def array_of(values: np.ndarray):
 
 
 def measure(name: str, peers: list[list[str]], executor: str, steps: int, warmup: int, rig: bool = False) -> dict:
+    from rotor_pipeline.closed_loop import stop_processes
+
     procs = [
         subprocess.Popen(peer, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=dict(os.environ))
         for peer in peers
@@ -248,13 +249,7 @@ def measure(name: str, peers: list[list[str]], executor: str, steps: int, warmup
         diag = driver.diagnostics
     finally:
         driver.close()
-        for proc in procs:
-            proc.send_signal(signal.SIGINT)
-        for proc in procs:
-            try:
-                proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                proc.kill()
+        stop_processes(procs, timeout=20.0)
     ok = lat[np.isfinite(lat)] * 1e3
     q = np.percentile(ok, [50, 99, 99.9]) if ok.size else [math.nan] * 3
     return {

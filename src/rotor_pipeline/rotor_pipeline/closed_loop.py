@@ -152,7 +152,7 @@ def run_closed_loop(
         deadline = t0 + timeout
         while sim_proc.poll() is None:
             if time.monotonic() > deadline:
-                _stop(procs)
+                stop_processes(procs)
                 tails = "\n".join(f"--- {name}:\n{_tail(p)}" for name, p in zip(names, procs))
                 raise ClosedLoopError(f"closed-loop run did not finish within {timeout} s; last output:\n{tails}")
             if ctrl_proc.poll() is not None:
@@ -166,7 +166,7 @@ def run_closed_loop(
         if sim_proc.returncode != 0:
             raise ClosedLoopError(f"sim_node failed (exit {sim_proc.returncode}):\n{sim_out[-3000:]}")
     finally:
-        _stop(procs)
+        stop_processes(procs)
     ctrl_out = ctrl_proc.stdout.read() if ctrl_proc.stdout else ""
     other_out = tuple(p.stdout.read() if p.stdout else "" for p in others)
     if not log_bag.exists():
@@ -175,14 +175,15 @@ def run_closed_loop(
     return ClosedLoopResult(series, sim_out, ctrl_out, wall, other_out)
 
 
-def _stop(procs: Sequence[subprocess.Popen]) -> None:
-    """SIGINT every process still running (the nodes write their logs and histories), then kill."""
+def stop_processes(procs: Sequence[subprocess.Popen], timeout: float = 10.0) -> None:
+    """SIGINT every process still running (the nodes write their logs and histories), then kill
+    those that have not ended ``timeout`` seconds [s] after it."""
     for p in procs:
         if p.poll() is None:
             p.send_signal(signal.SIGINT)
     for p in procs:
         try:
-            p.wait(timeout=10)
+            p.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
             p.kill()
 
