@@ -87,11 +87,12 @@ def truth_response(truth: TruthRotor, u: np.ndarray) -> np.ndarray:
     return np.array(rows)
 
 
-def closed_loop(truth, est, revolutions, rng, gain=0.002, sigma=None, fault=None, step0=0, dither_deg=0.3):
+def closed_loop(truth, est, revolutions, rng, gain=0.002, sigma=None, fault=None, step0=0, dither_deg=0.3, drift=None):
     """Periodic output feedback of the blades' Fz (about 1 deg of flap) plus a white dither (deg RMS).
 
     The feedback alone is a function of the loads, periodic up to the noise, and so (nearly)
-    collinear with the per-azimuth bias; the dither is what identifies the plant.
+    collinear with the per-azimuth bias; the dither is what identifies the plant. ``drift``
+    (N, p): the baseline's change per revolution (a changing flight condition), spread over its steps.
     """
     N, Nb = LAYOUT.steps_per_rev, LAYOUT.num_blades
     K = gain * np.random.default_rng(99).standard_normal((N, Nb, Nb))
@@ -101,6 +102,8 @@ def closed_loop(truth, est, revolutions, rng, gain=0.002, sigma=None, fault=None
     for t in range(revolutions * N):
         if fault is not None and t == fault[0] * N:
             truth.g = np.asarray(fault[1], dtype=float)
+        if drift is not None:
+            truth.d = truth.d + drift / N
         u = (np.zeros(Nb) if last is None else K[t % N] @ last[-1, :, fz]) + np.radians(
             dither_deg
         ) * rng.standard_normal(Nb)

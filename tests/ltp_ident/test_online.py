@@ -138,6 +138,33 @@ def test_closed_loop_with_dither_and_unequal_channel_noise(noise, tolerance):
     assert est.health.low_excitation == 0 and est.health.diverging == 0
 
 
+def drifting_closed_loop(differences: int) -> tuple[float, OnlineEstimator]:
+    """60 revolutions of closed loop while the baseline drifts 2 % of its RMS per revolution (a
+    flight condition changing; the feedback follows it); the model's response error."""
+    truth = TruthRotor(LAYOUT, seed=6)
+    drift = 0.02 * np.random.default_rng(3).standard_normal(truth.d.shape)
+    settings = OnlineSettings(**{**EXACT, "flap_effectiveness": False, "revolution_differences": differences})
+    est = OnlineEstimator(LAYOUT, settings)
+    closed_loop(truth, est, 60, np.random.default_rng(7), drift=drift, dither_deg=0.05)
+    u = np.random.default_rng(8).standard_normal((36, 3)) * np.radians(1.0)
+    ref = truth_response(truth, u)
+    assert est.model is not None
+    return float(np.linalg.norm(est.model.plant().simulate(u).y - ref) / np.linalg.norm(ref)), est
+
+
+@pytest.mark.parametrize("differences", [1, 2])
+def test_revolution_differences_keep_a_drifting_baseline_out_of_the_law(differences):
+    """Fitting the signals, the drift is explained by the loads' own lags (a unit-root law): the
+    estimates are refused as unstable but one, 6 % off (measured). Differences over revolutions
+    cancel the periodic part and, with the fit's own bias, a linear drift: exact."""
+    levels, est0 = drifting_closed_loop(0)
+    assert levels > 0.03 and est0.health.unstable > 40
+    err, est = drifting_closed_loop(differences)
+    assert err < 1e-3, err
+    assert est.health.unstable == 0 and est.health.accepted >= 50
+    assert est.history[-1]["prediction_error"] < 0.03  # the loads' own bias follows the drift (measured 1.4 %)
+
+
 def test_flap_fault_is_tracked_in_closed_loop():
     """A 30 % effectiveness loss of flap 2 at revolution 30: the model follows within 10 revolutions."""
     truth = TruthRotor(LAYOUT, seed=6)

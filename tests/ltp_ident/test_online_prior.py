@@ -14,7 +14,7 @@ import pytest
 from rotor_io.bag import LoadSeries
 
 from ltp_ident.online import OnlineEstimator, OnlineSettings
-from ltp_ident.online_prior import load_online_prior, online_prior
+from ltp_ident.online_prior import OnlinePriorBank, load_online_prior, online_prior, online_prior_bank
 
 from _online_helpers import EXACT, LAYOUT, TruthRotor, closed_loop, random_flaps, truth_response
 
@@ -158,27 +158,41 @@ def test_prior_model_is_the_recording_with_todays_baseline(prior):
     assert OnlineEstimator(LAYOUT, SETTINGS, prior=prior).prior_model() is None  # unweighted: none
 
 
-def test_online_prior_command(prior, tmp_path, capsys):
+def write_experiment(folder, runs: list[LoadSeries]) -> None:
+    """Bags and manifest as rotor-sim's experiment writes them."""
     import yaml
     from rotor_io.bag import write_bag
 
-    from ltp_ident.cli import main
-
-    folder = tmp_path / "ident"
-    runs = recorded_runs(truth_rotor(), runs=3, revolutions=20)
     for i, run in enumerate(runs):
         write_bag(folder / f"run_{i:03d}", run)
     (folder / "manifest.yaml").write_text(
         yaml.safe_dump(
-            {"format": "rotor_sim.experiment/1", "runs": [{"run": i, "path": f"run_{i:03d}"} for i in range(3)]}
+            {
+                "format": "rotor_sim.experiment/1",
+                "runs": [{"run": i, "path": f"run_{i:03d}"} for i in range(len(runs))],
+            }
         )
     )
+
+
+def write_online_yaml(tmp_path):
+    import yaml
+
     structure = {k: v for k, v in EXACT.items() if k != "forgetting"}
     cfg = {
         "online": {**structure, "flap_effectiveness": False, "min_excitation_deg": 0.0, "prior_revolutions": 2.0},
         "design": {"method": "h2", "outputs": ["FZ"], "harmonics": ["Nb"]},
     }
     (tmp_path / "online.yaml").write_text(yaml.safe_dump(cfg))
+    return tmp_path / "online.yaml"
+
+
+def test_online_prior_command(prior, tmp_path, capsys):
+    from ltp_ident.cli import main
+
+    folder = tmp_path / "ident"
+    write_experiment(folder, recorded_runs(truth_rotor(), runs=3, revolutions=20))
+    write_online_yaml(tmp_path)
     assert (
         main(["online-prior", "--bags", str(folder), "-c", str(tmp_path / "online.yaml"), "-o", str(tmp_path / "p")])
         == 0
@@ -189,3 +203,87 @@ def test_online_prior_command(prior, tmp_path, capsys):
     assert main(["online-prior", "--bags", str(tmp_path / "none"), "-o", str(tmp_path / "q.npz")]) == 2
     assert "no such bag directory" in capsys.readouterr().err
     assert not (tmp_path / "q.npz").exists()
+
+
+def stiffer_rotor() -> TruthRotor:
+    """The recorded rotor at another operating point: every flap gain 1.5x."""
+    truth = truth_rotor()
+    truth.B, truth.D = 1.5 * truth.B, 1.5 * truth.D
+    return truth
+
+
+@pytest.fixture(scope="module")
+def bank():
+    points = [(0.3, recorded_runs(stiffer_rotor(), 3, 20, seed=10)), (0.2, recorded_runs(truth_rotor(), 3, 20))]
+    return online_prior_bank(LAYOUT, SETTINGS, points)
+
+
+def test_bank_interpolates_between_its_points_and_holds_outside(bank):
+    low, high = bank.priors
+    assert bank.advance_ratios == (0.2, 0.3)  # sorted
+    first = online_prior(LAYOUT, SETTINGS, recorded_runs(stiffer_rotor(), 3, 20, seed=10))
+    np.testing.assert_allclose(high.coefficients, first.coefficients, rtol=1e-9)  # built first: its own scale
+    np.testing.assert_array_equal(low.scale, high.scale)  # the others take it
+    assert bank.at(0.2) is low and bank.at(0.1) is low and bank.at(0.3) is high and bank.at(0.5) is high
+    mid = bank.at(0.275)
+    np.testing.assert_allclose(mid.information, 0.25 * low.information + 0.75 * high.information)
+    np.testing.assert_allclose(mid.moment, 0.25 * low.moment + 0.75 * high.moment)
+    assert mid.advance_ratio == 0.275
+
+
+def test_bank_gives_the_estimator_the_plant_of_its_operating_point(bank, prior):
+    """Flown at the bank's second point with 0.01 deg of dither (far too little to learn a plant
+    from): the bank's estimate is that point's plant, the single first-point prior's is not."""
+    errors = {}
+    for name, p in (("bank", bank), ("single", prior)):
+        truth = stiffer_rotor()
+        est = OnlineEstimator(LAYOUT, replace(SETTINGS, prior_revolutions=3.0), prior=p)
+        est.set_advance_ratio(0.3)
+        closed_loop(truth, est, 20, np.random.default_rng(2), dither_deg=0.01)
+        errors[name] = response_error(est.model, truth)
+    assert errors["bank"] < 0.01 and errors["single"] > 0.2, errors
+
+
+def test_bank_without_an_advance_ratio_is_flagged_and_used_without_prior(bank):
+    est = OnlineEstimator(LAYOUT, replace(SETTINGS, prior_revolutions=3.0), prior=bank)
+    closed_loop(truth_rotor(), est, 4, np.random.default_rng(2))
+    assert est.health.no_operating_point == 4 and "advance ratio" in est.health.last_problem
+    assert est.prior_model() is None
+    with pytest.raises(ValueError, match="finite"):
+        est.set_advance_ratio(float("nan"))
+
+
+def test_bank_file_round_trip_and_refusals(bank, prior, tmp_path):
+    back = load_online_prior(bank.save(tmp_path / "bank.npz"))
+    assert isinstance(back, OnlinePriorBank) and back.advance_ratios == bank.advance_ratios
+    for a, b in zip(back.priors, bank.priors, strict=True):
+        np.testing.assert_array_equal(a.moment, b.moment)
+        assert a.revolutions == b.revolutions and a.signature == b.signature
+    own_scale = online_prior(LAYOUT, SETTINGS, recorded_runs(stiffer_rotor(), 3, 20), advance_ratio=0.3)
+    with pytest.raises(ValueError, match="load scales"):
+        OnlinePriorBank((replace(prior, advance_ratio=0.2), own_scale))
+    with pytest.raises(ValueError, match="own advance ratio"):
+        OnlinePriorBank((prior, own_scale))
+    with pytest.raises(ValueError, match="two advance ratios"):
+        OnlinePriorBank((own_scale,))
+
+
+def test_online_prior_command_builds_a_bank_from_points(bank, tmp_path, capsys):
+    from ltp_ident.cli import main
+
+    write_experiment(tmp_path / "mu30", recorded_runs(stiffer_rotor(), 3, 20, seed=10))
+    write_experiment(tmp_path / "mu20", recorded_runs(truth_rotor(), 3, 20))
+    cfg, out = str(write_online_yaml(tmp_path)), str(tmp_path / "bank.npz")
+    points = ["--point", "0.3", str(tmp_path / "mu30"), "--point", "0.2", str(tmp_path / "mu20")]
+    assert main(["online-prior", *points, "-c", cfg, "-o", out]) == 0
+    assert "at 2 advance ratios (0.2, 0.3) from 6 runs" in capsys.readouterr().out
+    built = load_online_prior(out)
+    assert isinstance(built, OnlinePriorBank)
+    for a, b in zip(built.priors, bank.priors, strict=True):
+        np.testing.assert_allclose(a.information, b.information, rtol=1e-12)
+    assert main(["online-prior", "--point", "fast", str(tmp_path / "mu20"), "-c", cfg, "-o", out]) == 2
+    assert "expected an advance ratio first" in capsys.readouterr().err
+    assert main(["online-prior", "--point", "0.2", "-c", cfg, "-o", out]) == 2
+    assert "no bags named" in capsys.readouterr().err
+    assert main(["online-prior", "--point", "0.2", str(tmp_path / "mu20"), "-c", cfg, "-o", out]) == 2
+    assert "two advance ratios" in capsys.readouterr().err

@@ -7,15 +7,20 @@ online:                        # ltp_ident.online.OnlineSettings
   input_lags: 6
   coefficient_harmonics: 3
   forgetting: 0.9              # per revolution: memory 10 revolutions
-  prior_revolutions: 3         # weight of the online prior (ident_node online_prior) in revolutions of its
-                               # recording; a revolution informs as its flap excitation squared (0.02 deg of
-                               # dither against 1.4 deg recorded: 2e-4 recorded revolutions)
-  min_excitation_deg: 0.01     # the controller node's dither must keep the flaps' aperiodic RMS above this
+  revolution_differences: 2    # fit the law to second differences over revolutions: a baseline drifting with
+                               # the flight condition (and the controller's answer to it) drops out of the fit
+  prior_revolutions: 10        # weight of the online prior (ident_node online_prior) in revolutions of its
+                               # recording; a revolution informs as its flap excitation squared (0.01 deg of
+                               # dither against 1.4 deg recorded: 5e-5 recorded revolutions)
+  min_excitation_deg: 0.005    # the controller node's dither must keep the flaps' aperiodic RMS above this
 adaptive:                      # ltp_control.rotor.adaptive.AdaptiveSettings
   every_revolutions: 5
   min_margin: 0.02
   flap_limit_deg: 5.0
   max_model_error: 0.25
+  fallback_after: 0            # never back to the initial controller on an unsettled model: with revolution
+                               # differences and a prior the model is not spoilt by a ramp (the initial
+                               # design is no better there than the last checked re-design)
   min_improvement: 0.1
 design:                        # ltp_control.rotor.design.DesignSpec: the campaign's hub_Nbrev_h2
   method: h2

@@ -462,25 +462,49 @@ def cmd_online_prior(ns: argparse.Namespace) -> int:
     from rotor_core.resources import package_file
     from rotor_io.bag import read_bag
 
-    from .online_prior import online_prior
+    from .online_prior import OnlinePrior, online_prior, online_prior_bank
     from .online_session import read_online_config
 
     config = read_online_config(ns.config or package_file("ltp_ident", "config/online_hub_h2.yaml"))
-    runs = bag_runs(ns.bags)
-    if not runs:
-        raise ValueError("--bags: no runs")
-    series = [read_bag(r)[0] for r in tqdm(runs, desc="reading bags", unit="bag", disable=None)]
-    first = series[0]
+    groups = [(ns.advance_ratio, ns.bags)] if ns.bags else [(_advance_ratio(p[0]), p[1:]) for p in ns.point]
+    loaded = []
+    for mu, bags in groups:
+        if not bags:
+            raise ValueError(f"--point {mu:g}: no bags named after the advance ratio")
+        runs = bag_runs(bags)
+        if not runs:
+            raise ValueError(f"{' '.join(bags)}: no runs")
+        loaded.append((mu, [read_bag(r)[0] for r in tqdm(runs, desc="reading bags", unit="bag", disable=None)]))
+    first = loaded[0][1][0]
     layout = RotorLayout(first.blade_loads.shape[2], first.steps_per_rev, first.blade_loads.shape[1])
-    prior = online_prior(layout, config.online, series)
+    if ns.bags:
+        prior: Any = online_prior(layout, config.online, loaded[0][1], advance_ratio=ns.advance_ratio)
+        points: list[OnlinePrior] = [prior]
+    else:
+        prior = online_prior_bank(layout, config.online, loaded)
+        points = list(prior.priors)
     path = prior.save(ns.out)
     w = config.online.prior_revolutions
+    where = "".join(f" at advance ratio {p.advance_ratio:g}" for p in points[:1] if p.advance_ratio is not None)
+    if len(points) > 1:
+        where = f" at {len(points)} advance ratios ({', '.join(f'{p.advance_ratio:g}' for p in points)})"
     print(
-        f"online prior from {len(runs)} runs, {prior.revolutions} revolutions: {prior.information.shape[0]} "
-        f"coefficients x {prior.moment.shape[1]} load samples -> {path}"
+        f"online prior{where} from {sum(len(s) for _, s in loaded)} runs, "
+        f"{sum(p.revolutions for p in points)} revolutions: {points[0].information.shape[0]} "
+        f"coefficients x {points[0].moment.shape[1]} load samples -> {path}"
         + ("" if w > 0 else "; note: the configuration's online.prior_revolutions is 0, so it would not be used")
     )
     return 0
+
+
+def _advance_ratio(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"--point: expected an advance ratio first, then bags; got {text!r}") from None
+    if not (np.isfinite(value) and value >= 0):
+        raise ValueError(f"--point: advance ratio must be finite and >= 0, got {value}")
+    return value
 
 
 def _positive_int(text: str) -> int:
@@ -574,9 +598,19 @@ def build_parser() -> argparse.ArgumentParser:
         "free) is weighted by the online configuration's online.prior_revolutions; give the file to "
         "ident_node (online_prior) or the configuration (prior).",
     )
-    p.add_argument(
-        "--bags", nargs="+", required=True, help="rosbag2 run directories or experiment folders (manifest.yaml)"
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument(
+        "--bags", nargs="+", help="rosbag2 run directories or experiment folders (manifest.yaml) of one operating point"
     )
+    where.add_argument(
+        "--point",
+        nargs="+",
+        action="append",
+        metavar=("MU", "BAGS"),
+        help="an advance ratio and the bags recorded there; repeat for a bank of priors that ident_node reads "
+        "at RotorState's advance ratio, e.g. --point 0.17 bags/ident_mu0.170 --point 0.28 bags/ident",
+    )
+    p.add_argument("--advance-ratio", type=float, help="with --bags: the advance ratio they were recorded at [-]")
     p.add_argument("--config", "-c", help="online YAML (default: the packaged config/online_hub_h2.yaml)")
     p.add_argument("--out", "-o", required=True, help="prior .npz to write")
     p.set_defaults(func=cmd_online_prior)

@@ -21,17 +21,24 @@ import warnings
 from pathlib import Path
 from typing import Any, Sequence
 
+import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rotor_core.channels import is_hub_channel
-from rotor_core.topics import TOPIC_BLADE_LOADS, TOPIC_FLAP_COMMAND, TOPIC_HUB_LOADS, TOPIC_LOCKSTEP_ACK
+from rotor_core.topics import (
+    TOPIC_BLADE_LOADS,
+    TOPIC_FLAP_COMMAND,
+    TOPIC_HUB_LOADS,
+    TOPIC_LOCKSTEP_ACK,
+    TOPIC_STATE,
+)
 from rotor_io.recorder import SeriesRecorder
 from rotor_core.layout import RotorLayout
 from rotor_io.convert import blade_loads_arrays
 from rotor_io.ros_node import NodeParameter, ParameterError, ParameterSet, qos_profile, run_node
-from rotor_msgs.msg import BladeLoads, FlapCommand, HubLoads, RotorPhase
+from rotor_msgs.msg import BladeLoads, FlapCommand, HubLoads, RotorPhase, RotorState
 from rotor_msgs.srv import SwapController
 from std_srvs.srv import Trigger
 
@@ -85,7 +92,8 @@ PARAMETERS: tuple[NodeParameter, ...] = (
     NodeParameter(
         "online_prior",
         "",
-        "online mode: prior file of recorded open-loop runs (ltp-ident online-prior; overrides the YAML's prior)",
+        "online mode: prior file of recorded open-loop runs, or a bank of them at several advance ratios "
+        "(read at RotorState's advance ratio) (ltp-ident online-prior; overrides the YAML's prior)",
         read_only=True,
     ),
     NodeParameter(
@@ -276,7 +284,9 @@ class OnlineRunner:
         self.held: Any = None  # lockstep: the RotorPhase of the held step, once it arrived
         self.held_since = 0.0
         self.commanded = -1  # lockstep: the latest step the controller commanded
+        self.advance_ratio: float | None = None  # from RotorState: where a prior bank is read
         node.create_subscription(BladeLoads, TOPIC_BLADE_LOADS, self.on_blade, qos_profile(TOPIC_BLADE_LOADS))
+        node.create_subscription(RotorState, TOPIC_STATE, self.on_state, qos_profile(TOPIC_STATE))
         if self.lockstep:
             self.ack = node.create_publisher(RotorPhase, TOPIC_LOCKSTEP_ACK, qos_profile(TOPIC_LOCKSTEP_ACK))
             node.create_subscription(FlapCommand, TOPIC_FLAP_COMMAND, self.on_command, qos_profile(TOPIC_FLAP_COMMAND))
@@ -284,6 +294,15 @@ class OnlineRunner:
 
     def on_command(self, msg: Any) -> None:
         self.commanded = max(self.commanded, int(msg.phase.step))
+
+    def on_state(self, msg: Any) -> None:
+        mu = float(msg.advance_ratio)
+        if not np.isfinite(mu):
+            self.node.get_logger().warning(f"RotorState advance ratio {mu}: ignored", throttle_duration_sec=5.0)
+            return
+        self.advance_ratio = mu
+        if self.session is not None:
+            self.session.estimator.set_advance_ratio(mu)
 
     def on_blade(self, msg: Any) -> None:
         try:
@@ -294,6 +313,8 @@ class OnlineRunner:
                 self.session = OnlineSession(
                     layout, self.config, self.output_dir, self.initial, initial_file=first, prior=self.prior
                 )
+                if self.advance_ratio is not None:
+                    self.session.estimator.set_advance_ratio(self.advance_ratio)
             self.last_rx = time.monotonic()
             step = int(msg.phase.step)
             due = self.session.update(step, int(msg.phase.azimuth_index), loads, flaps)

@@ -29,6 +29,17 @@ revolution (memory 1 / (1 - f) revolutions); the estimate solves (R + rho I) The
 Cholesky. The ridge rho keeps the covariance (R + rho I)^-1 bounded by 1 / rho when excitation
 fades; the accepted model is what carries over a loss of excitation (it is kept, not re-estimated).
 
+Revolution differences. When the flight condition changes, the baseline drifts and the controller
+follows it: the slow parts of loads and flaps are correlated through the disturbance, not the
+plant, and an equation-error fit takes the drift for load dynamics (measured on the simulator: the
+model at mu 0.17 1.3-1.4x further from an open-loop fit there than the mu 0.28 prior it started from).
+The law's coefficients repeat every revolution, so the d-th difference of loads and flaps over
+revolutions at each azimuth step (x_t - x_(t-N), or x_t - 2 x_(t-N) + x_(t-2N)) obeys the same law
+exactly: the periodic part cancels, and the fit's own bias absorbs a drift linear (d = 1) or
+quadratic (d = 2) in revolutions. What identifies the law is then the aperiodic flap motion alone.
+The loads' own bias (for the baseline, the prediction and the flap effectiveness) is solved, given
+the law, from the bias rows of the undifferenced signals with ``bias_forgetting``.
+
 Prior. Dither-level excitation informs the load law far less than an open-loop identification
 ensemble; with an :class:`ltp_ident.online_prior.OnlinePrior` of such an ensemble and a weight
 ``prior_revolutions`` > 0, its information (the bias marginalized out) is added to the normal
@@ -52,7 +63,6 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg.blas
@@ -64,6 +74,7 @@ from rotor_core.layout import RotorLayout
 
 from ltp_control.model import PeriodicStateSpace
 
+from .online_prior import OnlinePrior, OnlinePriorBank
 from .blade_arx import (
     FLAP_UNIT,
     ArxStructure,
@@ -74,11 +85,12 @@ from .blade_arx import (
     regressors,
 )
 
-if TYPE_CHECKING:
-    from .online_prior import OnlinePrior
 
 HUB_INDEX = [HUB_COMPONENTS.index(c) for c in ("FZ", "MX", "MY")]
 """The hub loads whose prediction error is reported."""
+
+DIFFERENCE_WEIGHTS = {1: (1.0, -1.0), 2: (1.0, -2.0, 1.0)}
+"""Weights of x_t, x_(t-N), x_(t-2N) in the revolution differences (``revolution_differences``)."""
 
 
 @dataclass(frozen=True)
@@ -95,6 +107,18 @@ class OnlineSettings:
     mean_forgetting: float = setting(0.7, gt=0.0, lt=1.0, doc="forgetting of the flaps' periodic mean per rev")
     baseline_forgetting: float = setting(0.9, gt=0.0, lt=1.0, doc="forgetting of the baseline average per revolution")
     ridge: float = setting(1e-8, gt=0, doc="ridge (Tikhonov) weight, in revolutions of unit data")
+    bias_forgetting: float = setting(
+        0.5, gt=0, lt=1, doc="with revolution_differences: forgetting of the loads' bias per revolution"
+    )
+    revolution_differences: int = setting(
+        0,
+        ge=0,
+        le=2,
+        unit="rev",
+        doc="fit the load law to the d-th difference of loads and flaps over revolutions at each azimuth "
+        "step (a baseline drifting with the flight condition, and the controller's answer to it, drop out); "
+        "0: to the signals themselves",
+    )
     flap_effectiveness: bool = setting(True, doc="estimate a per-blade flap effectiveness (flap faults)")
     effectiveness_forgetting: float = setting(0.7, gt=0, le=1.0, doc="forgetting of the effectiveness per revolution")
     min_excitation_deg: float = setting(0.05, ge=0, unit="deg", doc="aperiodic flap RMS below which data identify nil")
@@ -129,6 +153,7 @@ class EstimatorHealth:
     diverging: int = 0
     unstable: int = 0
     changes: int = 0
+    no_operating_point: int = 0
     last_problem: str = ""
     bursts: int = 0
     in_burst: bool = field(default=False, repr=False)
@@ -212,7 +237,11 @@ class OnlineEstimator:
     """
 
     def __init__(
-        self, layout: RotorLayout, settings: OnlineSettings | None = None, scale=None, prior: OnlinePrior | None = None
+        self,
+        layout: RotorLayout,
+        settings: OnlineSettings | None = None,
+        scale=None,
+        prior: OnlinePrior | OnlinePriorBank | None = None,
     ) -> None:
         self.settings = st = settings or OnlineSettings()
         self.s = s = ArxStructure(
@@ -232,6 +261,8 @@ class OnlineEstimator:
         self._scale = None if scale is None else np.repeat(np.asarray(scale, dtype=float), L)
         self._offset: np.ndarray | None = None  # per-blade output mean of the first revolution
         self.prior = prior
+        self.advance_ratio: float | None = None  # set_advance_ratio: where a prior bank is read
+        self._prior_cache: tuple[float, OnlinePrior] | None = None
         self._basis = azimuth_basis(N, st.coefficient_harmonics)  # (N, nf)
         nx = N + (s.n_phi - 1) * self._basis.shape[1]
         self.R = np.zeros((nx, nx), order="F")  # upper triangle only (BLAS syrk)
@@ -248,8 +279,14 @@ class OnlineEstimator:
         self._ys = np.zeros((N, Nb, p))  # scaled loads
         self._us = np.zeros((N, Nb))  # flaps [FLAP_UNIT]
         self._have = np.zeros(N, dtype=bool)
-        self._hist_y = np.zeros((s.history, Nb, p))  # scaled loads before this revolution, oldest first
-        self._hist_u = np.zeros((s.history, Nb))  # and flaps [FLAP_UNIT]
+        self._span = s.history + st.revolution_differences * N  # steps of history a difference regressor needs
+        self._hist_y = np.zeros((self._span, Nb, p))  # scaled loads before this revolution, oldest first
+        self._hist_u = np.zeros((self._span, Nb))  # and flaps [FLAP_UNIT]
+        # With revolution differences the regression (R, S) sees differenced signals; the bias of the
+        # loads themselves then comes from their own bias rows: counts, X_b'X_c and X_b'Y per azimuth step.
+        self._level_count = np.zeros(N)
+        self._level_cross = np.zeros((N, nx - N))
+        self._level_moment = np.zeros((N, p))
         self._hist_valid = 0  # valid steps at the end of the history
         self._last_step: int | None = None
         self._first: list[tuple[int, np.ndarray, np.ndarray]] = []  # (k, loads, flaps) of the first revolution
@@ -389,6 +426,9 @@ class OnlineEstimator:
         theta, cond = self._solve()
         g = self._solve_effectiveness() if st.flap_effectiveness and h.revolutions > st.warmup_revolutions else self.g
         self._pending *= st.forgetting
+        self._level_count *= st.bias_forgetting
+        self._level_cross *= st.bias_forgetting
+        self._level_moment *= st.bias_forgetting
         self._Rg *= st.effectiveness_forgetting
         self._Sg *= st.effectiveness_forgetting
         self._since_change += 1
@@ -437,9 +477,13 @@ class OnlineEstimator:
         S = self.S
         w = self.settings.prior_revolutions
         if self.prior is not None and w > 0:  # a Gaussian prior on the load law (ltp_ident.online_prior)
-            A[N:, N:] += w * self.prior.information
-            S = S.copy()
-            S[N:] += w * self.prior.moment
+            prior = self._prior_now()
+            if prior is None:
+                self.health.flag("no_operating_point", "a prior bank needs the advance ratio: none received yet")
+            else:
+                A[N:, N:] += w * prior.information
+                S = S.copy()
+                S[N:] += w * prior.moment
         absA = np.abs(A)
         anorm = float(np.max(absA.sum(axis=0) + absA.sum(axis=1) - np.diag(absA)))  # 1-norm of the symmetric matrix
         c, info = scipy.linalg.lapack.dpotrf(A, lower=0, clean=0, overwrite_a=1)
@@ -447,7 +491,10 @@ class OnlineEstimator:
             return np.full_like(self.theta, np.nan), float("inf")
         rcond, _ = scipy.linalg.lapack.dpocon(c, anorm)
         Th, _ = scipy.linalg.lapack.dpotrs(c, S)
-        return self._expand(Th[:N], Th[N:]), (1.0 / rcond if rcond > 0 else float("inf"))
+        bias = Th[:N]
+        if self.settings.revolution_differences:  # the bias of the loads themselves, given the law
+            bias = (self._level_moment - self._level_cross @ Th[N:]) / (self._level_count + self._rho)[:, None]
+        return self._expand(bias, Th[N:]), (1.0 / rcond if rcond > 0 else float("inf"))
 
     def _expand(self, bias: np.ndarray, coefficients: np.ndarray) -> np.ndarray:
         """theta (N, n_phi, p) at every azimuth step from the bias (N, p) and the basis coefficients."""
@@ -467,9 +514,28 @@ class OnlineEstimator:
         Reads only ``model`` and the prior: safe from a worker thread while the estimator runs.
         """
         model = self._good if model is None else model
-        if model is None or self.prior is None or self.settings.prior_revolutions <= 0:
+        prior = self._prior_now() if self.settings.prior_revolutions > 0 else None
+        if model is None or prior is None:
             return None
-        return dataclasses.replace(model, theta=self._expand(model.theta[:, 0], self.prior.coefficients))
+        return dataclasses.replace(model, theta=self._expand(model.theta[:, 0], prior.coefficients))
+
+    def set_advance_ratio(self, advance_ratio: float) -> None:
+        """The rotor's current advance ratio [-]: picks the prior of an :class:`OnlinePriorBank`."""
+        if not np.isfinite(advance_ratio):
+            raise ValueError(f"advance ratio must be finite, got {advance_ratio}")
+        self.advance_ratio = float(advance_ratio)
+
+    def _prior_now(self) -> OnlinePrior | None:
+        """The prior at the current advance ratio (a bank's interpolation; None before one is known)."""
+        if self.prior is None or isinstance(self.prior, OnlinePrior):
+            return self.prior
+        mu = self.advance_ratio
+        if mu is None:
+            return None
+        cached = self._prior_cache
+        if cached is None or cached[0] != mu:
+            cached = self._prior_cache = (mu, self.prior.at(mu))
+        return cached[1]
 
     def _process(self, complete: bool) -> float:
         """Add the buffered steps of this revolution to the normal equations; return the relative
@@ -482,21 +548,20 @@ class OnlineEstimator:
         is handled instead as an abrupt change, :meth:`_changed`.)
         """
         s, lay = self.s, self.layout
-        N, Nb, H = lay.steps_per_rev, lay.num_blades, s.history
+        N, Nb, H, B = lay.steps_per_rev, lay.num_blades, s.history, self._span
         ks = np.flatnonzero(self._have)  # contiguous: a restart empties the buffer
         if ks.size == 0:
             return float("nan")
-        Y = np.concatenate([self._hist_y, self._ys[ks]])  # (H + T, Nb, p)
+        Y = np.concatenate([self._hist_y, self._ys[ks]])  # (B + T, Nb, p)
         U = np.concatenate([self._hist_u, self._us[ks]])
         T = ks.size
-        t_idx = np.arange(H, H + T)
-        use = t_idx - (H - self._hist_valid) >= H  # a regressor needs H valid steps before it
+        t_idx = np.arange(B, B + T)
+        valid_before = t_idx - (B - self._hist_valid)  # valid steps before each step
+        use = valid_before >= H  # a regressor needs H valid steps before it
         err = float("nan")
         if use.any():
             tt, kk = t_idx[use], ks[use]
-            ylag = np.stack([Y[tt - i] for i in range(1, s.output_lags + 1)], axis=1) if s.output_lags else None
-            ulag = np.stack([U[tt - i] for i in range(s.input_lags + 1)], axis=1)  # (T', nb+1, Nb)
-            Yt = Y[tt]
+            ylag, ulag, Yt = self._lagged(Y, U, tt)
             q = (kk[:, None] + np.arange(Nb)[None, :] * lay.blade_spacing_steps) % N
             if complete and kk.size == N:
                 self._last_revolution = (kk, q, ylag, ulag, Yt)
@@ -506,18 +571,58 @@ class OnlineEstimator:
                 self._restart_memory()  # this revolution is the jump itself: not learnt from
             else:
                 Phi = regressors(s, ylag, ulag, self.g)  # (T', Nb, n_phi)
-                X = self._rows(kk, Phi).reshape(-1, self.R.shape[0])
+                X = self._rows(kk, Phi)
                 f, self._pending = self._pending, 1.0
-                self.R = scipy.linalg.blas.dsyrk(1.0, X, beta=f, c=self.R, trans=1, lower=0, overwrite_c=1)
-                self.S = f * self.S + X.T @ Yt.reshape(-1, s.p)
+                if self.settings.revolution_differences:
+                    self._accumulate_levels(q, X, Yt)
+                    d = valid_before[use] >= B
+                    X, Yt_fit = self._differenced_rows(Y, U, tt[d], kk[d]) if d.any() else (X[:0], Yt[:0])
+                else:
+                    Yt_fit = Yt
+                X = X.reshape(-1, self.R.shape[0])
+                if X.shape[0]:
+                    self.R = scipy.linalg.blas.dsyrk(1.0, X, beta=f, c=self.R, trans=1, lower=0, overwrite_c=1)
+                    self.S = f * self.S + X.T @ Yt_fit.reshape(-1, s.p)
+                else:  # no step with revolutions enough behind it for its differences
+                    self.R *= f
+                    self.S *= f
                 if self.settings.flap_effectiveness:
                     self._accumulate_effectiveness(q, Phi, ulag, Yt)
                 self._track_excitation(ulag[:, 0] - self._umean[kk])
-            self._average_flapless(q, Yt, ulag, tt, H)
-        if H:
-            self._hist_y, self._hist_u = Y[-H:].copy(), U[-H:].copy()
-        self._hist_valid = min(H, self._hist_valid + T)
+            self._average_flapless(q, Yt, ulag, tt - (B - H), H)
+        if B:
+            self._hist_y, self._hist_u = Y[-B:].copy(), U[-B:].copy()
+        self._hist_valid = min(B, self._hist_valid + T)
         return err
+
+    def _lagged(self, Y: np.ndarray, U: np.ndarray, tt: np.ndarray) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+        """Load lags (T, na, Nb, p) or None, flap lags (T, nb + 1, Nb) and loads (T, Nb, p) at steps tt."""
+        s = self.s
+        ylag = np.stack([Y[tt - i] for i in range(1, s.output_lags + 1)], axis=1) if s.output_lags else None
+        ulag = np.stack([U[tt - i] for i in range(s.input_lags + 1)], axis=1)
+        return ylag, ulag, Y[tt]
+
+    def _differenced_rows(self, Y: np.ndarray, U: np.ndarray, tt: np.ndarray, kk: np.ndarray):
+        """Regression rows and targets of the d-th revolution difference of the signals at steps tt
+        (module docstring: revolution differences)."""
+        N = self.layout.steps_per_rev
+        c = DIFFERENCE_WEIGHTS[self.settings.revolution_differences]
+        shift = (len(c) - 1) * N  # the differences' index i is the signals' i + shift
+
+        def differences(x: np.ndarray) -> np.ndarray:
+            return np.sum([w * x[shift - j * N : x.shape[0] - j * N] for j, w in enumerate(c)], axis=0)
+
+        Yd, Ud = differences(Y), differences(U)
+        ylag, ulag, Yt = self._lagged(Yd, Ud, tt - shift)
+        return self._rows(kk, regressors(self.s, ylag, ulag, self.g)), Yt
+
+    def _accumulate_levels(self, q: np.ndarray, X: np.ndarray, Yt: np.ndarray) -> None:
+        """The bias rows of the regression on the signals themselves (module docstring: differences)."""
+        N = self.layout.steps_per_rev
+        qf = q.reshape(-1)
+        np.add.at(self._level_count, qf, 1.0)
+        np.add.at(self._level_cross, qf, X.reshape(qf.size, -1)[:, N:])
+        np.add.at(self._level_moment, qf, Yt.reshape(qf.size, -1))
 
     def _changed(self, err: float) -> bool:
         """Whether the last good model's prediction error jumped: an abrupt change of the plant."""
@@ -540,6 +645,9 @@ class OnlineEstimator:
         self._fold_forgetting()
         self.R *= keep
         self.S *= keep
+        self._level_count *= keep
+        self._level_cross *= keep
+        self._level_moment *= keep
         self._Rg *= keep
         self._Sg *= keep
         self._since_change = 0

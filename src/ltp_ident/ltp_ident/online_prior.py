@@ -11,8 +11,17 @@ learnt anew), is kept per revolution of data. The estimator adds it, weighted by
 (a Gaussian prior centred on the ensemble's estimate): directions the dither excites follow the new
 data, the others stay at the recorded plant.
 
+Operating points. A prior recorded at one advance ratio pulls the estimate towards that plant
+wherever the rotor flies. :class:`OnlinePriorBank` holds priors recorded at several advance
+ratios (one normalization for all) and gives the estimator the one at the current advance ratio,
+:meth:`OnlinePriorBank.at`: information and moment interpolated linearly between the neighbouring
+points (a precision-weighted blend of their estimates), the nearest point outside their range.
+These are the ensembles a gain schedule is identified from; the online estimate adds what they
+cannot know (a flap fault, the points between them, today's baseline).
+
 The file is an ``.npz`` with the arrays and a JSON ``meta`` (format, the regression structure it
-belongs to); :func:`load_online_prior` refuses a file made for another structure or rotor layout.
+belongs to, the advance ratios); :func:`load_online_prior` reads a single prior or a bank and
+refuses a file made for another structure or rotor layout.
 """
 
 from __future__ import annotations
@@ -34,6 +43,7 @@ if TYPE_CHECKING:
     from .online import OnlineEstimator, OnlineSettings
 
 PRIOR_FORMAT = "ltp_ident.online_prior/1"
+BANK_FORMAT = "ltp_ident.online_prior_bank/1"
 
 
 @dataclass(frozen=True)
@@ -53,6 +63,8 @@ class OnlinePrior:
         Revolutions of data it was built from.
     signature : dict
         The regression structure and layout it belongs to.
+    advance_ratio : float or None
+        The operating point it was recorded at [-] (needed in an :class:`OnlinePriorBank`).
     """
 
     offset: np.ndarray
@@ -61,6 +73,7 @@ class OnlinePrior:
     moment: np.ndarray
     revolutions: int
     signature: dict[str, Any]
+    advance_ratio: float | None = None
 
     @cached_property
     def coefficients(self) -> np.ndarray:
@@ -83,18 +96,108 @@ class OnlinePrior:
         if path.suffix != ".npz":
             path = path.with_suffix(path.suffix + ".npz")
         path.parent.mkdir(parents=True, exist_ok=True)
-        meta = {"format": PRIOR_FORMAT, "revolutions": self.revolutions, "signature": self.signature}
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez(
-            tmp,
-            offset=self.offset,
-            scale=self.scale,
-            information=self.information,
-            moment=self.moment,
-            meta=np.array(json.dumps(meta)),
+        meta = {
+            "format": PRIOR_FORMAT,
+            "revolutions": self.revolutions,
+            "signature": self.signature,
+            "advance_ratio": self.advance_ratio,
+        }
+        return _save(path, meta, self.offset, self.scale, self.information, self.moment)
+
+
+@dataclass(frozen=True)
+class OnlinePriorBank:
+    """Priors recorded at several advance ratios (module docstring: operating points).
+
+    Parameters
+    ----------
+    priors : sequence of OnlinePrior
+        At least two, each with its ``advance_ratio`` (distinct), of one regression structure and
+        one load scale (build them with :func:`online_prior`'s ``scale``).
+
+    Raises
+    ------
+    ValueError
+        When the priors do not fit together.
+    """
+
+    priors: tuple[OnlinePrior, ...]
+
+    def __post_init__(self) -> None:
+        ps = tuple(sorted(self.priors, key=lambda p: -1.0 if p.advance_ratio is None else p.advance_ratio))
+        if len(ps) < 2:
+            raise ValueError("online prior bank: needs priors at two advance ratios at least")
+        mus = [p.advance_ratio for p in ps]
+        if any(m is None or not np.isfinite(m) for m in mus) or len(set(mus)) < len(mus):
+            raise ValueError(f"online prior bank: every prior needs its own advance ratio, got {mus}")
+        first = ps[0]
+        for p in ps[1:]:
+            if p.signature != first.signature:
+                raise ValueError("online prior bank: the priors were made for different regression structures")
+            if not np.allclose(p.scale, first.scale, rtol=1e-9):
+                raise ValueError("online prior bank: the priors have different load scales (build them with one scale)")
+        object.__setattr__(self, "priors", ps)
+
+    @property
+    def advance_ratios(self) -> tuple[float, ...]:
+        return tuple(float(p.advance_ratio) for p in self.priors)  # type: ignore[arg-type]
+
+    @property
+    def offset(self) -> np.ndarray:
+        return self.priors[0].offset
+
+    @property
+    def scale(self) -> np.ndarray:
+        return self.priors[0].scale
+
+    @property
+    def signature(self) -> dict[str, Any]:
+        return self.priors[0].signature
+
+    def check(self, estimator: OnlineEstimator) -> None:
+        """Raise ValueError unless the bank belongs to ``estimator``'s structure and layout."""
+        self.priors[0].check(estimator)
+
+    def at(self, advance_ratio: float) -> OnlinePrior:
+        """The prior at ``advance_ratio`` [-]: interpolated between the neighbouring points, the
+        nearest point outside their range."""
+        mus = np.array(self.advance_ratios)
+        mu = float(np.clip(advance_ratio, mus[0], mus[-1]))
+        i = int(np.clip(np.searchsorted(mus, mu) - 1, 0, mus.size - 2))
+        a = (mu - mus[i]) / (mus[i + 1] - mus[i])
+        lo, hi = self.priors[i], self.priors[i + 1]
+        if a in (0.0, 1.0):
+            return lo if a == 0.0 else hi
+        return replace(
+            lo,
+            information=(1.0 - a) * lo.information + a * hi.information,
+            moment=(1.0 - a) * lo.moment + a * hi.moment,
+            revolutions=round((1.0 - a) * lo.revolutions + a * hi.revolutions),
+            advance_ratio=mu,
         )
-        tmp.replace(path)
-        return path
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the bank (atomically, one file); returns the path (``.npz`` added when missing)."""
+        meta = {
+            "format": BANK_FORMAT,
+            "revolutions": [p.revolutions for p in self.priors],
+            "signature": self.signature,
+            "advance_ratio": list(self.advance_ratios),
+        }
+        information = np.stack([p.information for p in self.priors])
+        moment = np.stack([p.moment for p in self.priors])
+        return _save(path, meta, self.offset, self.scale, information, moment)
+
+
+def _save(path, meta: dict, offset, scale, information, moment) -> Path:
+    path = Path(path)
+    if path.suffix != ".npz":
+        path = path.with_suffix(path.suffix + ".npz")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, offset=offset, scale=scale, information=information, moment=moment, meta=np.array(json.dumps(meta)))
+    tmp.replace(path)
+    return path
 
 
 def structure_signature(layout: RotorLayout, settings: OnlineSettings) -> dict[str, Any]:
@@ -112,7 +215,13 @@ def structure_signature(layout: RotorLayout, settings: OnlineSettings) -> dict[s
     }
 
 
-def online_prior(layout: RotorLayout, settings: OnlineSettings, series: Iterable[LoadSeries]) -> OnlinePrior:
+def online_prior(
+    layout: RotorLayout,
+    settings: OnlineSettings,
+    series: Iterable[LoadSeries],
+    scale=None,
+    advance_ratio: float | None = None,
+) -> OnlinePrior:
     """Run recorded runs through the online regression and keep its information (module docstring).
 
     Parameters
@@ -123,6 +232,11 @@ def online_prior(layout: RotorLayout, settings: OnlineSettings, series: Iterable
     series : iterable of LoadSeries
         Recorded runs at one operating point, with flap excitation (e.g. the identification
         ensemble). Gaps and run boundaries restart the lag history, as online.
+    scale : array_like, optional
+        Load scale per component [N or N m] (default: from the first revolution), e.g. another
+        prior's, for an :class:`OnlinePriorBank`.
+    advance_ratio : float, optional
+        The operating point of the runs [-] (recorded in the prior).
 
     Raises
     ------
@@ -131,7 +245,12 @@ def online_prior(layout: RotorLayout, settings: OnlineSettings, series: Iterable
     """
     from .online import OnlineEstimator
 
-    est = OnlineEstimator(layout, replace(settings, forgetting=1.0, prior_revolutions=0.0, flap_effectiveness=False))
+    est = OnlineEstimator(
+        layout,
+        replace(settings, forgetting=1.0, prior_revolutions=0.0, flap_effectiveness=False, revolution_differences=0),
+        scale=scale,
+    )
+
     for run in series:
         for t in range(run.step.size):
             est.update(int(run.step[t]), int(run.azimuth_index[t]), run.blade_loads[t], run.flap_angle[t])
@@ -157,11 +276,42 @@ def online_prior(layout: RotorLayout, settings: OnlineSettings, series: Iterable
         moment / revs,
         int(revs),
         structure_signature(layout, settings),
+        None if advance_ratio is None else float(advance_ratio),
     )
 
 
-def load_online_prior(path: str | os.PathLike) -> OnlinePrior:
-    """Read a prior written by :meth:`OnlinePrior.save` (errors: one line naming the file)."""
+def online_prior_bank(
+    layout: RotorLayout, settings: OnlineSettings, points: Iterable[tuple[float, Iterable[LoadSeries]]]
+) -> OnlinePriorBank:
+    """Priors of recorded runs at several advance ratios, in the first point's load scale.
+
+    Parameters
+    ----------
+    layout, settings
+        As :func:`online_prior`.
+    points : iterable of (advance ratio [-], runs)
+        The runs recorded at each operating point (e.g. a gain schedule's identification ensembles).
+
+    Raises
+    ------
+    ValueError
+        As :func:`online_prior`, naming the point; and for fewer than two distinct advance ratios.
+    """
+    priors: list[OnlinePrior] = []
+    for mu, series in points:
+        scale = None
+        if priors:  # one normalization for the whole bank: the first point's, per component
+            scale = priors[0].scale.reshape(len(settings.components), -1)[:, 0]
+        try:
+            priors.append(online_prior(layout, settings, series, scale=scale, advance_ratio=mu))
+        except ValueError as exc:
+            raise ValueError(f"advance ratio {mu:g}: {exc}") from None
+    return OnlinePriorBank(tuple(priors))
+
+
+def load_online_prior(path: str | os.PathLike) -> OnlinePrior | OnlinePriorBank:
+    """Read a prior written by :meth:`OnlinePrior.save` or a bank written by
+    :meth:`OnlinePriorBank.save` (errors: one line naming the file)."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such online prior file (build one with `ltp-ident online-prior`)")
@@ -174,16 +324,28 @@ def load_online_prior(path: str | os.PathLike) -> OnlinePrior:
         meta = json.loads(str(arrays.pop("meta")[()]))
     except (KeyError, ValueError) as exc:
         raise ValueError(f"{path}: not an online prior file (no readable meta: {exc})") from None
-    if meta.get("format") != PRIOR_FORMAT:
-        raise ValueError(f"{path}: format {meta.get('format')!r}, expected {PRIOR_FORMAT!r}")
+    if meta.get("format") not in (PRIOR_FORMAT, BANK_FORMAT):
+        raise ValueError(f"{path}: format {meta.get('format')!r}, expected {PRIOR_FORMAT!r} or {BANK_FORMAT!r}")
     try:
-        return OnlinePrior(
-            arrays["offset"],
-            arrays["scale"],
-            arrays["information"],
-            arrays["moment"],
-            int(meta["revolutions"]),
-            dict(meta["signature"]),
+        if meta["format"] == PRIOR_FORMAT:
+            mu = meta.get("advance_ratio")
+            return OnlinePrior(
+                arrays["offset"],
+                arrays["scale"],
+                arrays["information"],
+                arrays["moment"],
+                int(meta["revolutions"]),
+                dict(meta["signature"]),
+                None if mu is None else float(mu),
+            )
+        points = zip(arrays["information"], arrays["moment"], meta["revolutions"], meta["advance_ratio"], strict=True)
+        return OnlinePriorBank(
+            tuple(
+                OnlinePrior(arrays["offset"], arrays["scale"], i, m, int(r), dict(meta["signature"]), float(mu))
+                for i, m, r, mu in points
+            )
         )
     except KeyError as exc:
         raise ValueError(f"{path}: online prior file lacks {exc}") from None
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None

@@ -27,7 +27,7 @@ initial controller file, the previous controller comes back.
 The configuration file (YAML, :class:`OnlineConfig`)::
 
     online: {forgetting: 0.9, ...}            # ltp_ident.online.OnlineSettings
-    prior: ident_prior.npz                     # optional: ltp_ident.online_prior.OnlinePrior file
+    prior: ident_prior.npz                     # optional: ltp_ident.online_prior.OnlinePrior(Bank) file
     adaptive: {every_revolutions: 5, ...}      # ltp_control.rotor.adaptive.AdaptiveSettings
     design: {method: h2, outputs: [FZ, MX, MY], ...}   # ltp_control.rotor.design.DesignSpec
 """
@@ -54,7 +54,7 @@ from ltp_control.rotor.controller_file import RotorController
 from ltp_control.rotor.design import DesignSpec
 
 from .online import OnlineEstimator, OnlineModel, OnlineSettings
-from .online_prior import OnlinePrior, load_online_prior
+from .online_prior import OnlinePrior, OnlinePriorBank, load_online_prior
 from .rotor import hub_model
 
 
@@ -116,9 +116,10 @@ class OnlineSession:
     initial : RotorController, optional
         The controller the loop starts with (the fixed design): its weights are kept and it is the
         running controller the first re-design must improve on.
-    prior : OnlinePrior, optional
+    prior : OnlinePrior or OnlinePriorBank, optional
         Information of recorded open-loop runs about the load law (:mod:`ltp_ident.online_prior`),
         weighted by ``online.prior_revolutions``; default: the file ``config.prior`` names, if any.
+        A bank reads the advance ratio given to ``estimator.set_advance_ratio`` (ident_node: RotorState).
     initial_file : str
         Its file: after ``adaptive.fallback_after`` re-designs in a row refused on an unsettled
         model, the session asks for a swap back to it (the node takes its configured controller
@@ -132,7 +133,7 @@ class OnlineSession:
     events: list[SessionEvent] = field(default_factory=list)
 
     initial_file: str = ""
-    prior: OnlinePrior | None = None
+    prior: OnlinePrior | OnlinePriorBank | None = None
 
     def __post_init__(self) -> None:
         self.output_dir = Path(self.output_dir)
@@ -265,11 +266,8 @@ class OnlineSession:
         ev = SessionEvent(model.revolution, out.accepted, out.reason, seconds=out.seconds)
         unsettled = not out.accepted and out.check is None and "not settled" in out.reason
         self._unsettled = self._unsettled + 1 if unsettled else 0
-        if (
-            self._unsettled >= self.config.adaptive.fallback_after
-            and self.initial_file
-            and self.running is not self.initial
-        ):
+        after = self.config.adaptive.fallback_after
+        if after and self._unsettled >= after and self.initial_file and self.running is not self.initial:
             # The model has not settled for a while (a change it does not follow): the loop goes
             # back to the initial controller, checked before the run, until the model settles.
             ev.file, ev.reason = self.initial_file, f"{out.reason}; back to the initial controller"

@@ -117,6 +117,7 @@ def composed_run(
         cmd = rt.update(o.step, o.azimuth_index, step_vector(o.blade_loads, o.hub_loads, o.flap_angle)[index]).copy()
         if session is None:
             continue
+        session.estimator.set_advance_ratio(sim.advance_ratio)  # ident_node: from RotorState
         ready = session.update(o.step, o.azimuth_index, o.blade_loads, o.flap_angle)
         first = o.step + 1 + swap_latency * N
         if session.revert is not None and due is None:

@@ -32,10 +32,11 @@ from typing import Any
 
 import matplotlib
 import numpy as np
+import yaml
 from ltp_control.rotor.adaptive_hhc import META_KEY, AdaptiveHHCSettings
 from ltp_control.rotor.controller_file import load_controller
 from ltp_ident.ensemble import bag_runs
-from ltp_ident.online_prior import load_online_prior, online_prior
+from ltp_ident.online_prior import OnlinePrior, load_online_prior, online_prior, online_prior_bank
 from ltp_ident.online_session import read_online_config
 from rotor_core.config import setting
 from rotor_core.jsonio import json_default
@@ -79,12 +80,13 @@ class SweepPlan:
     )
     fixed: str = setting("hub_Nbrev_h2", doc="the design flown fixed, scheduled and as the adaptive H2's start")
     hhc: str = setting("hub_Nbrev_hhc", doc="the HHC design the adaptive HHC starts from")
-    dither_deg: float = setting(0.02, ge=0, unit="deg", doc="white dither RMS of the adaptive H2's flaps")
+    dither_deg: float = setting(0.01, ge=0, unit="deg", doc="white dither RMS of the adaptive H2's flaps")
     online_config: str = setting("", doc="ident_node online YAML (empty: ltp_ident's config/online_hub_h2.yaml)")
     online_prior: bool = setting(
         True,
-        doc="adaptive H2: the online estimator's prior from the campaign's identification ensemble "
-        "(bags/ident, at the fixed design's advance ratio), weighted by the YAML's online.prior_revolutions",
+        doc="adaptive H2: the online estimator's prior from the campaign's identification ensembles, weighted "
+        "by the YAML's online.prior_revolutions: a bank over the gain schedule's advance ratios (bags/ident at "
+        "the fixed design's, bags/ident_mu<mu> at the others) when the campaign has a schedule, else bags/ident",
     )
     swap_latency: int = setting(
         1,
@@ -248,7 +250,8 @@ def run_sweep(
     hhc = load_controller(controllers[plan.hhc]).with_meta(**{META_KEY: dataclasses.asdict(plan.adaptive_hhc)})
     runs["adaptive_hhc"] = (hhc.save(folder / "adaptive_hhc.npz"), {}, [])
     online_config = plan.online_config or str(package_file("ltp_ident", "config/online_hub_h2.yaml"))
-    prior = build_online_prior(plan, online_config, Path(out) / "bags" / "ident", folder / "online_prior.npz", layout)
+    ensembles = campaign_ensembles(Path(out), controllers, plan.fixed)
+    prior = build_online_prior(plan, online_config, ensembles, folder / "online_prior.npz", layout)
     results: dict[str, Any] = {
         "advance_ratio": mu,
         "reference": {c: reference[c].tolist() for c in HUB},
@@ -407,43 +410,76 @@ def _prior_sentence(prior: dict[str, Any]) -> str:
     weight = f"{prior['revolutions']} revolutions, weighted as {prior['weight_revolutions']:g} of them"
     if prior.get("source") == "online YAML":
         return f" Its online estimate has the prior its online YAML names ({Path(prior['file']).name}: {weight})."
+    points = prior.get("advance_ratios", [])
+    if len(points) > 1:
+        at = ", ".join(f"{m:g}" for m in points)
+        return (
+            f" Its online estimate has the identification ensembles at advance ratios {at} as its prior, read "
+            f"at the current advance ratio ({prior['runs']} runs, {weight} per point)."
+        )
     return f" Its online estimate has the identification ensemble as its prior ({prior['runs']} runs, {weight})."
 
 
+def campaign_ensembles(out: Path, controllers: dict[str, Path], fixed: str) -> list[tuple[float | None, Path]]:
+    """The campaign's identification ensembles by advance ratio, the fixed design's first:
+    ``bags/ident`` and, at the other points of the design's gain schedule, ``bags/ident_mu<mu>``
+    (the campaign's names). Without a schedule, ``bags/ident`` alone at the fixed design's
+    operating point (None when its controller file does not say)."""
+    bags = Path(out) / "bags"
+    schedule = controllers.get(f"{fixed}_scheduled")
+    if schedule is not None and Path(schedule).is_file():
+        entries = yaml.safe_load(Path(schedule).read_text())["controllers"]
+        found: list[tuple[float | None, Path]] = [(float(entries[0]["advance_ratio"]), bags / "ident")]
+        return found + [
+            (float(e["advance_ratio"]), bags / f"ident_mu{float(e['advance_ratio']):.3f}") for e in entries[1:]
+        ]
+    point = load_controller(controllers[fixed]).meta.get("operating_point", {}).get("advance_ratio")
+    return [(None if point is None else float(point), bags / "ident")]
+
+
 def build_online_prior(
-    plan: SweepPlan, online_config: str, ensemble: Path, path: Path, layout: RotorLayout
+    plan: SweepPlan,
+    online_config: str,
+    ensembles: list[tuple[float | None, Path]],
+    path: Path,
+    layout: RotorLayout,
 ) -> dict[str, Any] | None:
-    """Build the adaptive H2's online prior from a campaign's identification ensemble and write it
-    to ``path``; its record for the results. The YAML's own prior file, when it names one, is what
-    ident_node uses: it is recorded instead (``source``), nothing is built. None when no prior is
-    weighted."""
+    """Build the adaptive H2's online prior from a campaign's identification ensembles
+    (:func:`campaign_ensembles`: a bank when there are several) and write it to ``path``; its record
+    for the results. The YAML's own prior file, when it names one, is what ident_node uses: it is
+    recorded instead (``source``), nothing is built. None when no prior is weighted."""
     config = read_online_config(online_config)
     w = config.online.prior_revolutions
     if w <= 0:
         return None
     if config.prior:
         named = load_online_prior(config.prior)
-        return {
-            "file": config.prior,
-            "source": "online YAML",
-            "revolutions": named.revolutions,
-            "weight_revolutions": w,
-        }
+        revolutions = named.revolutions if isinstance(named, OnlinePrior) else max(p.revolutions for p in named.priors)
+        return {"file": config.prior, "source": "online YAML", "revolutions": revolutions, "weight_revolutions": w}
     if not plan.online_prior:
         return None
-    if not (ensemble / "manifest.yaml").is_file():
-        raise FileNotFoundError(
-            f"sweep: online_prior needs the campaign's identification ensemble {ensemble} "
-            "(run the campaign's experiments, or set sweep.online_prior: false)"
-        )
-    runs = bag_runs([ensemble])
-    prior = online_prior(layout, config.online, (read_bag(r)[0] for r in runs))
+    for _, ensemble in ensembles:
+        if not (ensemble / "manifest.yaml").is_file():
+            raise FileNotFoundError(
+                f"sweep: online_prior needs the campaign's identification ensemble {ensemble} "
+                "(run the campaign's experiments, or set sweep.online_prior: false)"
+            )
+    runs = {mu: bag_runs([ensemble]) for mu, ensemble in ensembles}
+    if len(ensembles) > 1:
+        points = [(mu, (read_bag(r)[0] for r in runs[mu])) for mu, _ in ensembles]
+        bank = online_prior_bank(layout, config.online, points)  # type: ignore[arg-type]
+        saved, priors = bank.save(path), list(bank.priors)
+    else:
+        mu = ensembles[0][0]
+        one = online_prior(layout, config.online, (read_bag(r)[0] for r in runs[mu]), advance_ratio=mu)
+        saved, priors = one.save(path), [one]
     return {
-        "file": str(prior.save(path)),
-        "source": "identification ensemble",
-        "runs": len(runs),
-        "revolutions": prior.revolutions,
-        "weight_revolutions": config.online.prior_revolutions,
+        "file": str(saved),
+        "source": "identification ensembles",
+        "advance_ratios": [p.advance_ratio for p in priors],
+        "runs": sum(len(r) for r in runs.values()),
+        "revolutions": min(p.revolutions for p in priors),
+        "weight_revolutions": w,
     }
 
 

@@ -58,7 +58,9 @@ class AdaptiveSettings:
         0.25, gt=0, doc="re-design only on a model whose one-revolution-ahead prediction error is below this"
     )
     fallback_after: int = setting(
-        2, ge=1, doc="re-designs in a row on an unsettled model before returning to the initial controller"
+        2,
+        ge=0,
+        doc="re-designs in a row on an unsettled model before returning to the initial controller (0: never)",
     )
     min_improvement: float = setting(
         0.1, ge=0, lt=1, doc="swap only when the predicted cost falls by this fraction against the running controller"
