@@ -18,9 +18,9 @@ adaptive:                      # ltp_control.rotor.adaptive.AdaptiveSettings
   min_margin: 0.02
   flap_limit_deg: 5.0
   max_model_error: 0.25
-  fallback_after: 0            # never back to the initial controller on an unsettled model: with revolution
-                               # differences and a prior the model is not spoilt by a ramp (the initial
-                               # design is no better there than the last checked re-design)
+  fallback_after: 2            # back to the initial controller after 2 re-designs in a row on an unsettled
+                               # model at a steady advance ratio (in a ramp the model lags the baseline: the
+                               # initial design is no better there than the last checked re-design)
   min_improvement: 0.1
 design:                        # ltp_control.rotor.design.DesignSpec: the campaign's hub_Nbrev_h2
   method: h2

@@ -188,6 +188,8 @@ class OnlineModel:
         Aperiodic flap RMS of the data [deg].
     prediction_error : float
         Relative one-revolution-ahead prediction error of hub FZ, MX, MY over the last revolution.
+    advance_ratio : float or None
+        The rotor's advance ratio when it was accepted (:meth:`OnlineEstimator.set_advance_ratio`).
     """
 
     structure: ArxStructure
@@ -199,6 +201,7 @@ class OnlineModel:
     revolution: int
     excitation_deg: float
     prediction_error: float
+    advance_ratio: float | None = None
 
     def plant(self) -> PeriodicStateSpace:
         """Flaps [rad] -> modelled blade loads, deviation from the baseline (:func:`blade_arx.realize`)."""
@@ -519,6 +522,20 @@ class OnlineEstimator:
             return None
         return dataclasses.replace(model, theta=self._expand(model.theta[:, 0], prior.coefficients))
 
+    def bank_models(self, model: OnlineModel | None = None) -> list[tuple[float, OnlineModel]]:
+        """``model`` (default: the last accepted estimate) with the load law of each point of a
+        weighted :class:`OnlinePriorBank` (advance ratio, model); its bias, baseline and flap
+        effectiveness stay. Empty without a weighted bank or without a model. Thread-safe as
+        :meth:`prior_model`."""
+        model = self._good if model is None else model
+        bank = self.prior
+        if model is None or not isinstance(bank, OnlinePriorBank) or self.settings.prior_revolutions <= 0:
+            return []
+        return [
+            (mu, dataclasses.replace(model, theta=self._expand(model.theta[:, 0], p.coefficients)))
+            for mu, p in zip(bank.advance_ratios, bank.priors, strict=True)
+        ]
+
     def set_advance_ratio(self, advance_ratio: float) -> None:
         """The rotor's current advance ratio [-]: picks the prior of an :class:`OnlinePriorBank`."""
         if not np.isfinite(advance_ratio):
@@ -772,6 +789,7 @@ class OnlineEstimator:
             h.revolutions,
             self.excitation_deg,
             err,
+            self.advance_ratio,
         )
 
 

@@ -138,6 +138,7 @@ class OnlineSession:
     def __post_init__(self) -> None:
         self.output_dir = Path(self.output_dir)
         self._unsettled = 0
+        self._last_advance_ratio: float | None = None
         if self.prior is None and self.config.prior:
             self.prior = load_online_prior(self.config.prior)
         self.estimator = OnlineEstimator(self.layout, self.config.online, prior=self.prior)
@@ -254,6 +255,8 @@ class OnlineSession:
         recorded = self.estimator.prior_model(model) if self.config.adaptive.prior_check else None
         if recorded is not None:
             also.append(("recorded plant", *self.design_plant(recorded)))
+            for point_mu, point in self.estimator.bank_models(model):  # a design must hold where it was not made
+                also.append((f"recorded plant at advance ratio {point_mu:g}", *self.design_plant(point)))
         out = self.designer.redesign(
             plant,
             base,
@@ -265,7 +268,15 @@ class OnlineSession:
         )
         ev = SessionEvent(model.revolution, out.accepted, out.reason, seconds=out.seconds)
         unsettled = not out.accepted and out.check is None and "not settled" in out.reason
-        self._unsettled = self._unsettled + 1 if unsettled else 0
+        # In a ramp of the operating point the model is expected to lag (the baseline moves); one
+        # that stays unsettled at a steady point is what the fallback answers.
+        mu, last = model.advance_ratio, self._last_advance_ratio
+        steady = mu is None or last is None or abs(mu - last) <= self.config.adaptive.steady_band
+        self._last_advance_ratio = mu
+        if not unsettled:
+            self._unsettled = 0
+        elif steady:
+            self._unsettled += 1
         after = self.config.adaptive.fallback_after
         if after and self._unsettled >= after and self.initial_file and self.running is not self.initial:
             # The model has not settled for a while (a change it does not follow): the loop goes

@@ -60,7 +60,20 @@ class AdaptiveSettings:
     fallback_after: int = setting(
         2,
         ge=0,
-        doc="re-designs in a row on an unsettled model before returning to the initial controller (0: never)",
+        doc="re-designs in a row on an unsettled model at a steady operating point (steady_band) before "
+        "returning to the initial controller (0: never)",
+    )
+    also_max_cost_rise: float = setting(
+        0.1,
+        ge=0,
+        doc="largest rise of a re-design's predicted cost against the running controller's on each other "
+        "model it is checked on (the recorded plants: a design for one operating point must not give up the others)",
+    )
+    steady_band: float = setting(
+        0.002,
+        ge=0,
+        doc="advance-ratio change since the previous re-design up to which the operating point counts as steady "
+        "(unsettled re-designs in a ramp do not count towards fallback_after; without an advance ratio all count)",
     )
     min_improvement: float = setting(
         0.1, ge=0, lt=1, doc="swap only when the predicted cost falls by this fraction against the running controller"
@@ -70,8 +83,8 @@ class AdaptiveSettings:
     )
     prior_check: bool = setting(
         True,
-        doc="also check a re-design on the recorded plant (the online prior's load law; stability margin "
-        "and flap limit), when the session has one",
+        doc="also check a re-design on the recorded plant (the online prior's load law, and that of every point "
+        "of a prior bank; stability margin, flap limit, also_max_cost_rise), when the session has one",
     )
     probation_settle: int = setting(
         2, ge=0, unit="rev", doc="whole revolutions after a swap left out of its probation (the switch's transient)"
@@ -320,7 +333,9 @@ class AdaptiveDesigner:
             Added to the controller's provenance (e.g. the model's).
         also : sequence of (name, plant, baseline)
             Other models the new controller must also pass the check on (stability margin, flap
-            limit; the cost is compared on ``plant`` alone): e.g. the recorded plant.
+            limit, and a predicted cost at most ``also_max_cost_rise`` above the running
+            controller's there; the improvement is required on ``plant``): e.g. the recorded
+            plants of a prior bank's operating points.
 
         Returns
         -------
@@ -361,10 +376,19 @@ class AdaptiveDesigner:
                         )
                 if chk.passed and worse is None:
                     for name, other, other_base in also:
-                        alt = self._check(other, res.controller, np.asarray(other_base, dtype=float))
+                        other_base = np.asarray(other_base, dtype=float)
+                        alt = self._check(other, res.controller, other_base)
                         if not alt.passed:
                             worse = f"on the {name}: {alt.reason}"
                             break
+                        if current is not None and current.system is not None:
+                            ref = self._check(other, current, other_base)
+                            if ref.passed and not alt.cost <= (1.0 + st.also_max_cost_rise) * ref.cost:
+                                worse = (
+                                    f"on the {name}: predicted cost {alt.cost:.4g} is more than "
+                                    f"{st.also_max_cost_rise:.0%} above the running controller's {ref.cost:.4g}"
+                                )
+                                break
                 if chk.passed and worse is not None:
                     outcome = Redesign(False, worse, None, chk, seconds, revolution)
                 elif chk.passed:
