@@ -115,6 +115,37 @@ def test_a_design_must_also_pass_on_the_other_models():
     assert AdaptiveDesigner(SPEC, LAYOUT, settings).redesign(weak, base, also=[("itself", weak, base)]).accepted
 
 
+class OtherCosts(AdaptiveDesigner):
+    """The check on one other model returns set costs for the running and the new controller (the
+    comparison policy under test; the check itself is tested above)."""
+
+    def __init__(self, *args, other, running, costs, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.other, self.running_controller, self.costs = other, running, costs
+
+    def _check(self, plant, controller, baseline):
+        real = super()._check(plant, controller, baseline)
+        if plant is not self.other:
+            return real
+        cost = self.costs["running" if controller is self.running_controller else "new"]
+        return dataclasses.replace(real, passed=True, reason="", cost=cost)
+
+
+@pytest.mark.parametrize("new_cost, accepted", [(1.05, True), (1.2, False)])
+def test_a_design_must_not_give_up_the_other_models(new_cost, accepted):
+    """Predicted 20 % costlier than the running controller on another model (the recorded plant of
+    another operating point): refused, with ``also_max_cost_rise`` 10 %; 5 % costlier: accepted."""
+    here, there, base = hub_plant(), hub_plant(seed=1), baseline()
+    running = design_controller(hub_plant(gain=3.0), SPEC, LAYOUT, baseline=base).controller
+    settings = AdaptiveSettings(min_margin=0.01, flap_limit_deg=50.0, min_improvement=0.0, also_max_cost_rise=0.1)
+    costs = {"running": 1.0, "new": new_cost}
+    des = OtherCosts(SPEC, LAYOUT, settings, other=there, running=running, costs=costs)
+    out = des.redesign(here, base, running=running, also=[("other point", there, base)])
+    assert out.accepted is accepted
+    if not accepted:
+        assert out.reason == "on the other point: predicted cost 1.2 is more than 10% above the running controller's 1"
+
+
 def test_check_record_is_required():
     K = design_controller(hub_plant(), SPEC, LAYOUT, baseline=baseline()).controller
     assert "unchecked" in check_record_problem(K, min_margin=0.01, flap_limit_deg=5.0)

@@ -287,3 +287,15 @@ def test_online_prior_command_builds_a_bank_from_points(bank, tmp_path, capsys):
     assert "no bags named" in capsys.readouterr().err
     assert main(["online-prior", "--point", "0.2", str(tmp_path / "mu20"), "-c", cfg, "-o", out]) == 2
     assert "two advance ratios" in capsys.readouterr().err
+
+
+def test_bank_models_carry_each_points_load_law(bank):
+    est = OnlineEstimator(LAYOUT, replace(SETTINGS, prior_revolutions=3.0), prior=bank)
+    assert est.bank_models() == []  # nothing accepted yet
+    est.set_advance_ratio(0.2)
+    closed_loop(truth_rotor(), est, 12, np.random.default_rng(4), dither_deg=0.01)
+    points = est.bank_models()
+    assert [mu for mu, _ in points] == [0.2, 0.3]
+    assert est.model.advance_ratio == 0.2
+    assert response_error(points[0][1], truth_rotor()) < 1e-6 and response_error(points[1][1], stiffer_rotor()) < 1e-6
+    np.testing.assert_array_equal(points[1][1].baseline(), est.model.baseline())  # today's baseline stays

@@ -168,3 +168,40 @@ def test_a_reused_load_buffer_is_measured_as_sent(session):
     fresh = OnlineSession(session.layout, session.config, session.output_dir)
     _feed(fresh, pattern, 1.0, 1)
     assert session.vibration == pytest.approx(fresh.vibration, rel=1e-12)
+
+
+def _unsettled_model(session: OnlineSession, revolution: int, advance_ratio: float | None):
+    from ltp_ident.online import OnlineModel
+
+    est = session.estimator
+    N, p = LAYOUT.steps_per_rev, est.structure.p
+    return OnlineModel(
+        est.structure,
+        np.zeros((N, est.structure.n_phi, p)),
+        np.ones(p),
+        np.zeros(p),
+        np.ones(4),
+        np.zeros((N, p)),
+        revolution,
+        0.1,
+        1.0,  # one-revolution-ahead error: far above max_model_error
+        advance_ratio,
+    )
+
+
+@pytest.mark.parametrize(
+    "advance_ratios, fallback_at",
+    [
+        ((0.17, 0.20, 0.24, 0.28, 0.28), 4),  # the ramp's unsettled re-designs do not count
+        ((None, None, None, None, None), 1),  # without an advance ratio every one counts
+    ],
+)
+def test_fallback_counts_unsettled_redesigns_at_a_steady_operating_point(session, advance_ratios, fallback_at):
+    session.running = "a swapped-in re-design"  # not the initial controller
+    kinds = []
+    for i, mu in enumerate(advance_ratios):
+        _, event = session.redesign(_unsettled_model(session, 5 * (i + 1), mu))
+        assert "not settled" in event.reason
+        kinds.append(event.kind)
+    assert session.config.adaptive.fallback_after == 2
+    assert kinds.index("fallback") == fallback_at
