@@ -167,9 +167,18 @@ def _prior(sweep: dict) -> str:
     p = sweep.get("online_prior")
     if not p:
         return "its online estimate without a prior"
+    if p.get("source") == "online YAML":
+        return f"its online estimate with the prior its online YAML names ({Path(p['file']).name})"
+    points = p.get("advance_ratios") or []
+    where = (
+        f"the identification ensembles at advance ratios {', '.join(f'{m:g}' for m in points)} (a bank read at "
+        "the current advance ratio"
+        if len(points) > 1
+        else "the identification ensemble ("
+    )
     return (
-        f"its online estimate with the prior of the identification ensemble ({p['runs']} runs, "
-        f"{p['revolutions']} revolutions) weighted as {p['weight_revolutions']:g} of them"
+        f"its online estimate with the prior of {where}; {p['runs']} runs, "
+        f"{p['revolutions']} revolutions per point) weighted as {p['weight_revolutions']:g} of them"
     )
 
 
@@ -220,9 +229,10 @@ def main(argv=None) -> int:
     for comps in (("Fz", "My"), ("Fz", "Mx", "My")):
         st = OnlineSettings(components=comps)
         est = time_estimator(steps, N, st, warm)
-        with_prior = time_estimator(
-            steps, N, dataclasses.replace(st, prior_revolutions=3.0), warm, prior=prior_of(steps, N, st)
-        )
+        prior = prior_of(steps, N, st)
+        with_prior = time_estimator(steps, N, dataclasses.replace(st, prior_revolutions=3.0), warm, prior=prior)
+        differenced = dataclasses.replace(st, prior_revolutions=10.0, revolution_differences=2)
+        with_differences = time_estimator(steps, N, differenced, warm, prior=prior)
         rows = captured_rows(steps, N, st)
         nx = rows[0][0].shape[1]
         w = max(0, warm - (revs - len(rows)))
@@ -234,6 +244,7 @@ def main(argv=None) -> int:
         for name, t in (
             ("online estimator, full update", est),
             ("online estimator with a prior, full update", with_prior),
+            ("online estimator, prior + revolution differences 2 (the packaged YAML), full update", with_differences),
             ("online estimator, accumulate + solve", core),
             ("covariance-form RLS, per row", rls),
             (f"sliding-window lstsq ({int(round(1 / (1 - st.forgetting)))} revs)", lsq),
