@@ -204,7 +204,9 @@ def test_ident_node_online_in_closed_loop_with_sim_node(tmp_path):
 def test_lockstep_ack_makes_adaptive_runs_repeatable(tmp_path):
     """With sim_node await_ack and ident_node lockstep_ack a swap lands at the same step whatever the
     re-design's wall-clock time: two runs give the same flaps, and both equal the loop composed
-    from the cores in one process (re-designs at revolutions 10 and 15, swaps one revolution later)."""
+    from the cores in one process (re-designs at revolutions 10 and 15, swaps one revolution later).
+    The prior is a bank (of one recording at two advance ratios, as the sweep passes its schedule's):
+    ident_node must read it at RotorState's advance ratio from the first revolution on."""
     from ltp_control.rotor.runtime import SafetyLimits
     from rotor_pipeline.composed import composed_run
     from rotor_sim.simulation import RotorSimulation
@@ -215,7 +217,13 @@ def test_lockstep_ack_makes_adaptive_runs_repeatable(tmp_path):
 
     state, initial = trimmed_state_and_weak_controller(tmp_path)
     config = str(package_file("ltp_ident", "config/online_hub_h2.yaml"))
-    prior = recorded_prior(state, tmp_path, config)  # ident_node online_prior, as the sweep passes it
+    from dataclasses import replace
+
+    from ltp_ident.online_prior import OnlinePriorBank, load_online_prior
+
+    one = load_online_prior(recorded_prior(state, tmp_path, config))
+    points = (replace(one, advance_ratio=0.2), replace(one, advance_ratio=0.4))
+    prior = OnlinePriorBank(points).save(tmp_path / "bank.npz")  # ident_node online_prior, as the sweep passes it
     revolutions, dither = 18, 0.1
     runs = []
     for i in range(2):
@@ -246,7 +254,9 @@ def test_lockstep_ack_makes_adaptive_runs_repeatable(tmp_path):
         )
         assert "unacknowledged 0" in res.sim_output, res.sim_output[-500:]
         assert res.series.num_steps == revolutions * N
-        runs.append((res.series.flap_angle, json.loads((online / "online_history.json").read_text())))
+        history = json.loads((online / "online_history.json").read_text())
+        assert history["estimator"]["no_operating_point"] == 0, history["estimator"]
+        runs.append((res.series.flap_angle, history))
     sim = RotorSimulation()
     sim.restore_state(load_state_file(state))
     limits = SafetyLimits(np.deg2rad(5.0), np.deg2rad(5.0), rearm_steps=24)  # controller_node's defaults
