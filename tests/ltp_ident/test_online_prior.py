@@ -287,6 +287,8 @@ def test_online_prior_command_builds_a_bank_from_points(bank, tmp_path, capsys):
     assert "no bags named" in capsys.readouterr().err
     assert main(["online-prior", "--point", "0.2", str(tmp_path / "mu20"), "-c", cfg, "-o", out]) == 2
     assert "two advance ratios" in capsys.readouterr().err
+    assert main(["online-prior", *points, "--advance-ratio", "0.2", "-c", cfg, "-o", out]) == 2
+    assert "--advance-ratio goes with --bags" in capsys.readouterr().err
 
 
 def test_bank_models_carry_each_points_load_law(bank):

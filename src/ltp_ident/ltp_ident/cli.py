@@ -465,6 +465,8 @@ def cmd_online_prior(ns: argparse.Namespace) -> int:
     from .online_prior import OnlinePrior, online_prior, online_prior_bank
     from .online_session import read_online_config
 
+    if ns.point and ns.advance_ratio is not None:
+        raise ValueError("--advance-ratio goes with --bags (each --point names its own)")
     config = read_online_config(ns.config or package_file("ltp_ident", "config/online_hub_h2.yaml"))
     groups = [(ns.advance_ratio, ns.bags)] if ns.bags else [(_advance_ratio(p[0]), p[1:]) for p in ns.point]
     loaded = []
