@@ -82,6 +82,26 @@ def stop(proc: subprocess.Popen, sig: int = signal.SIGINT) -> str:
     return out
 
 
+def wait_for_graph(topic: str, publishers: int, subscribers: int, timeout: float = 30.0) -> None:
+    """Until the ROS graph shows the topic's publishers and subscribers (seen from this process):
+    a fast play must not start before the recorder subscribed to what it records."""
+    import rclpy
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = rclpy.create_node("graph_probe", context=context)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if node.count_publishers(topic) >= publishers and node.count_subscribers(topic) >= subscribers:
+                time.sleep(0.5)  # the recorder's own polling matches it within its period
+                return
+            time.sleep(0.1)
+        raise AssertionError(f"{topic}: no {publishers} publisher(s) and {subscribers} subscriber(s) in {timeout} s")
+    finally:
+        rclpy.shutdown(context=context)
+
+
 def play(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
     return subprocess.run(
         [*exe("rotor_io", "rotor-bag"), "play", *args],
@@ -269,6 +289,7 @@ def test_played_closed_loop_bag_drives_a_controller_to_the_recorded_commands(tmp
     ctrl = subprocess.Popen(ctrl_cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     rec = start_recorder(tmp_path / "replay", "--topics", TOPIC_FLAP_COMMAND)
     try:
+        wait_for_graph(TOPIC_FLAP_COMMAND, publishers=1, subscribers=1)  # the controller and the recorder
         res = play(
             "--fast", str(tmp_path / "loop"), "--topics", "/rotor/blade_loads", "/rotor/hub_loads", "/rotor/state"
         )
