@@ -429,9 +429,7 @@ class OnlineEstimator:
         theta, cond = self._solve()
         g = self._solve_effectiveness() if st.flap_effectiveness and h.revolutions > st.warmup_revolutions else self.g
         self._pending *= st.forgetting
-        self._level_count *= st.bias_forgetting
-        self._level_cross *= st.bias_forgetting
-        self._level_moment *= st.bias_forgetting
+        self._scale_levels(st.bias_forgetting)
         self._Rg *= st.effectiveness_forgetting
         self._Sg *= st.effectiveness_forgetting
         self._since_change += 1
@@ -510,15 +508,18 @@ class OnlineEstimator:
     def prior_model(self, model: OnlineModel | None = None) -> OnlineModel | None:
         """``model`` (default: the last accepted estimate) with the prior's load law (its mean) in
         place of the estimate's; its bias, baseline and flap effectiveness stay. None without a
-        weighted prior or without a model.
+        weighted prior or without a model; a bank's prior is read at the model's own advance
+        ratio (None when it had none).
 
         What the rotor would be if the recorded plant were still right (with today's baseline and
         flaps): a second model a re-design is checked on (:class:`ltp_ident.online_session.OnlineSession`).
         Reads only ``model`` and the prior: safe from a worker thread while the estimator runs.
         """
         model = self._good if model is None else model
-        prior = self._prior_now() if self.settings.prior_revolutions > 0 else None
-        if model is None or prior is None:
+        if model is None or self.settings.prior_revolutions <= 0:
+            return None
+        prior = self._prior_at(model.advance_ratio)
+        if prior is None:
             return None
         return dataclasses.replace(model, theta=self._expand(model.theta[:, 0], prior.coefficients))
 
@@ -543,16 +544,21 @@ class OnlineEstimator:
         self.advance_ratio = float(advance_ratio)
 
     def _prior_now(self) -> OnlinePrior | None:
-        """The prior at the current advance ratio (a bank's interpolation; None before one is known)."""
-        if self.prior is None or isinstance(self.prior, OnlinePrior):
-            return self.prior
+        """The prior at the current advance ratio, kept while it does not change (every solve)."""
         mu = self.advance_ratio
-        if mu is None:
-            return None
+        if not isinstance(self.prior, OnlinePriorBank) or mu is None:
+            return self._prior_at(mu)
         cached = self._prior_cache
         if cached is None or cached[0] != mu:
             cached = self._prior_cache = (mu, self.prior.at(mu))
         return cached[1]
+
+    def _prior_at(self, advance_ratio: float | None) -> OnlinePrior | None:
+        """The prior at ``advance_ratio``: a bank's interpolation (None without a ratio), or the
+        single prior whatever the ratio."""
+        if self.prior is None or isinstance(self.prior, OnlinePrior):
+            return self.prior
+        return None if advance_ratio is None else self.prior.at(advance_ratio)
 
     def _process(self, complete: bool) -> float:
         """Add the buffered steps of this revolution to the normal equations; return the relative
@@ -600,9 +606,8 @@ class OnlineEstimator:
                 if X.shape[0]:
                     self.R = scipy.linalg.blas.dsyrk(1.0, X, beta=f, c=self.R, trans=1, lower=0, overwrite_c=1)
                     self.S = f * self.S + X.T @ Yt_fit.reshape(-1, s.p)
-                else:  # no step with revolutions enough behind it for its differences
-                    self.R *= f
-                    self.S *= f
+                else:  # no step with revolutions enough behind it for its differences: forgetting waits
+                    self._pending = f
                 if self.settings.flap_effectiveness:
                     self._accumulate_effectiveness(q, Phi, ulag, Yt)
                 self._track_excitation(ulag[:, 0] - self._umean[kk])
@@ -641,6 +646,11 @@ class OnlineEstimator:
         np.add.at(self._level_cross, qf, X.reshape(qf.size, -1)[:, N:])
         np.add.at(self._level_moment, qf, Yt.reshape(qf.size, -1))
 
+    def _scale_levels(self, factor: float) -> None:
+        self._level_count *= factor
+        self._level_cross *= factor
+        self._level_moment *= factor
+
     def _changed(self, err: float) -> bool:
         """Whether the last good model's prediction error jumped: an abrupt change of the plant."""
         recent = self._recent_errors
@@ -662,9 +672,7 @@ class OnlineEstimator:
         self._fold_forgetting()
         self.R *= keep
         self.S *= keep
-        self._level_count *= keep
-        self._level_cross *= keep
-        self._level_moment *= keep
+        self._scale_levels(keep)
         self._Rg *= keep
         self._Sg *= keep
         self._since_change = 0

@@ -256,7 +256,8 @@ class OnlineSession:
         if recorded is not None:
             also.append(("recorded plant", *self.design_plant(recorded)))
             for point_mu, point in self.estimator.bank_models(model):  # a design must hold where it was not made
-                also.append((f"recorded plant at advance ratio {point_mu:g}", *self.design_plant(point)))
+                if not np.array_equal(point.theta, recorded.theta):  # at a point, that one was just checked
+                    also.append((f"recorded plant at advance ratio {point_mu:g}", *self.design_plant(point)))
         out = self.designer.redesign(
             plant,
             base,
